@@ -1,0 +1,1 @@
+"""Environments: the CVAE world model as a TorchRL env, and the paper's tasks."""
