@@ -1,0 +1,18 @@
+# @package task
+# Reacher3D: PETS's 7-DoF reacher, written in this project (torchrl_cvae.envs.reacher3d) and
+# registered on `import torchrl_cvae`. No MBPO config exists; loop values follow mbrl-lib's
+# MBPO override for the other PETS arm task (mbpo_pusher), which shares the 7-DoF arm and
+# the 150-step trials.
+name: reacher3d
+env_id: torchrl_cvae/Reacher3D-v0
+observation_dim: 17
+action_dim: 7
+default_max_episode_steps: 150  # registered value = PETS TASK_HORIZON
+max_episode_steps: ${.default_max_episode_steps}  # preset=paper sets 150 too
+termination_fn: none  # Reacher3D never terminates
+target_entropy: -0.05  # by analogy with mbrl-lib mbpo_pusher; no published value
+utd_ratio: 20  # SAC updates per env step (G); mbrl-lib mbpo_pusher
+init_random_frames: 5000  # uniform-random env steps before learning; MBPO default
+epoch_length: 150  # env steps per epoch; one PETS trial, as mbrl-lib mbpo_pusher
+model_train_freq: 250  # env steps between model-training rounds; MBPO default
+rollout_schedule: [1, 15, 1, 1]  # [epoch_start, epoch_end, length_start, length_end]; k = 1 (paper)

@@ -1,0 +1,17 @@
+# @package task
+# Swimmer-v5 (Gymnasium's standard swimmer, not AMPO/MBBL's "fixed" swimmer). MBPO has no
+# Swimmer config; loop values follow AMPO's published swimmer config (RockySJ/ampo).
+# Note: with SAC's gamma = 0.99 returns stall near 40 per 1000 steps (SB3 zoo uses 0.999).
+name: swimmer
+env_id: Swimmer-v5
+observation_dim: 8
+action_dim: 2
+default_max_episode_steps: 1000  # Gymnasium registry value
+max_episode_steps: ${.default_max_episode_steps}  # preset=paper sets 150
+termination_fn: none  # Swimmer never terminates
+target_entropy: -1.0  # AMPO swimmer config
+utd_ratio: 20  # SAC updates per env step (G); AMPO swimmer config
+init_random_frames: 2000  # uniform-random env steps before learning; AMPO main.py for Swimmer
+epoch_length: 1000  # env steps per epoch; AMPO
+model_train_freq: 250  # env steps between model-training rounds; AMPO / MBPO
+rollout_schedule: [1, 20, 1, 1]  # [epoch_start, epoch_end, length_start, length_end]; AMPO (k = 1)
