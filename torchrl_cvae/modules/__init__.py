@@ -1,0 +1,7 @@
+"""Networks of the CVAE world model: plain nn.Modules and their TensorDictModule assembly."""
+
+from torchrl_cvae.modules.cvae import CVAE
+from torchrl_cvae.modules.gaussian_mlp import GaussianMLP
+from torchrl_cvae.modules.normalizer import Normalizer
+
+__all__ = ["CVAE", "GaussianMLP", "Normalizer"]

@@ -1,0 +1,25 @@
+"""Loss modules of the CVAE world model (paper eqs. 7-10) and their functional math."""
+
+from torchrl_cvae.objectives.elbo import ELBOLoss
+from torchrl_cvae.objectives.functional import (
+    DEFAULT_MMD_BANDWIDTHS,
+    gaussian_kl,
+    gaussian_nll,
+    mmd_rbf,
+    rbf_kernel,
+)
+from torchrl_cvae.objectives.mmd import MMDLoss
+from torchrl_cvae.objectives.prior_distillation import PriorDistillationLoss
+from torchrl_cvae.objectives.world_model_nll import WorldModelNLLLoss
+
+__all__ = [
+    "DEFAULT_MMD_BANDWIDTHS",
+    "ELBOLoss",
+    "MMDLoss",
+    "PriorDistillationLoss",
+    "WorldModelNLLLoss",
+    "gaussian_kl",
+    "gaussian_nll",
+    "mmd_rbf",
+    "rbf_kernel",
+]

@@ -1,0 +1,127 @@
+"""The CVAE world model as a TorchRL environment."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import torch
+from torchrl.data import TensorSpec, Unbounded
+from torchrl.envs import EnvBase
+
+from torchrl_cvae.envs.learned_model_env import LearnedModelEnv, TerminationFn
+from torchrl_cvae.modules.cvae import CVAE
+
+
+class CVAEWorldModel(LearnedModelEnv):
+    """The paper's environment model as a TorchRL ``ModelBasedEnvBase``: prior → z → decoder.
+
+    A step maps (s, a) through the prior p_θ̂(z|s,a), samples z, decodes (Δs, r) with
+    p_φ(Δs, r|z, s, a) and returns s' = s + Δs (eq. 6) and r; ``terminated``/``done`` come from
+    ``termination_fn(s, a, s')`` (default: never), ``truncated`` is always ``False`` (the rollout
+    length sets the horizon). Under ``ExplorationType.RANDOM`` (or none set, as in a plain
+    ``rollout``) z and (Δs, r) are sampled; under ``DETERMINISTIC``/``MEAN``/``MODE`` the means are used.
+
+    Reset takes start states from the caller, any batch size, and the env is not batch-locked;
+    see :class:`~torchrl_cvae.envs.LearnedModelEnv` for partial resets and input checks.
+
+    Args:
+        cvae: the :class:`~torchrl_cvae.modules.CVAE` (shared, not copied: training it updates the env).
+
+    Keyword Args:
+        observation_spec: spec of one observation, shape ``[obs_dim]`` (float32).
+        action_spec: spec of one action, shape ``[act_dim]``.
+        reward_spec: spec of the reward. Default: unbounded ``[1]``.
+        termination_fn: ``fn(s, a, s') -> bool [*batch, 1]``. Default: never terminates.
+        device: where the env and the model live. Default: the CVAE's device. The CVAE is moved there.
+        batch_size: a fixed batch size, or ``None`` (default) for any batch.
+        validate_inputs: check keys, shapes, dtypes and finiteness. Default: ``True``.
+
+    Examples:
+        >>> from tensordict import TensorDict
+        >>> from torchrl.envs import GymEnv, TransformedEnv, DoubleToFloat
+        >>> from torchrl.envs.utils import check_env_specs
+        >>> real_env = TransformedEnv(GymEnv("InvertedPendulum-v5"), DoubleToFloat())
+        >>> model_env = CVAEWorldModel.from_env(real_env, encoder_cells=(32,), prior_cells=(32,),
+        ...                                     decoder_cells=(32,))
+        >>> start = TensorDict(observation=torch.zeros(16, 4), batch_size=[16])
+        >>> model_env.rollout(5, tensordict=start).shape
+        torch.Size([16, 5])
+        >>> check_env_specs(model_env, tensordict=start)
+    """
+
+    world_model: CVAE
+
+    def __init__(
+        self,
+        cvae: CVAE,
+        *,
+        observation_spec: TensorSpec,
+        action_spec: TensorSpec,
+        reward_spec: TensorSpec | None = None,
+        termination_fn: TerminationFn | None = None,
+        device: torch.device | str | None = None,
+        batch_size: Sequence[int] | torch.Size | None = None,
+        validate_inputs: bool = True,
+    ) -> None:
+        if not isinstance(cvae, CVAE):
+            raise TypeError(f"CVAEWorldModel expects a CVAE, got {type(cvae).__name__}.")
+        if observation_spec.shape[-1:] != (cvae.observation_dim,) or action_spec.shape[-1:] != (
+            cvae.action_dim,
+        ):
+            raise ValueError(
+                f"specs ([{observation_spec.shape}], [{action_spec.shape}]) do not match the CVAE "
+                f"(observation_dim={cvae.observation_dim}, action_dim={cvae.action_dim})."
+            )
+        super().__init__(
+            cvae,
+            observation_spec=observation_spec,
+            action_spec=action_spec,
+            reward_spec=reward_spec,
+            termination_fn=termination_fn,
+            observation_key=cvae.observation_key,
+            action_key=cvae.action_key,
+            device=device,
+            batch_size=batch_size,
+            validate_inputs=validate_inputs,
+        )
+
+    @property
+    def cvae(self) -> CVAE:
+        """The underlying :class:`~torchrl_cvae.modules.CVAE`."""
+        return self.world_model
+
+    @classmethod
+    def from_env(
+        cls,
+        env: EnvBase,
+        *,
+        termination_fn: TerminationFn | None = None,
+        device: torch.device | str | None = None,
+        batch_size: Sequence[int] | torch.Size | None = None,
+        validate_inputs: bool = True,
+        **cvae_kwargs: Any,
+    ) -> CVAEWorldModel:
+        """Build a fresh CVAE sized for ``env`` (its ``"observation"`` and action specs) and wrap it.
+
+        ``cvae_kwargs`` go to :class:`~torchrl_cvae.modules.CVAE` (``latent_dim``, ``encoder_cells``,
+        ...). The model works in float32: give the real env ``DoubleToFloat()`` so that its
+        observations (the start states) are float32 too.
+        """
+        obs_spec = env.observation_spec_unbatched["observation"]
+        act_spec = env.action_spec_unbatched
+        if len(obs_spec.shape) != 1 or len(act_spec.shape) != 1:
+            raise ValueError(
+                f"from_env needs flat observation and action specs, got {list(obs_spec.shape)} and "
+                f"{list(act_spec.shape)}."
+            )
+        cvae = CVAE(obs_spec.shape[-1], act_spec.shape[-1], **cvae_kwargs)
+        return cls(
+            cvae,
+            observation_spec=Unbounded(shape=obs_spec.shape, dtype=torch.float32),
+            action_spec=act_spec,
+            termination_fn=termination_fn,
+            device=device,
+            batch_size=batch_size,
+            validate_inputs=validate_inputs,
+        )

@@ -1,0 +1,249 @@
+"""The conditional VAE: encoder q(z|s,a,Δs,r), prior p(z|s,a), decoder p(Δs,r|z,s,a) as TensorDictModules.
+
+Tensordict key schema (all keys below are written by the modules of :class:`CVAE`):
+
+===============================  ==========================================================
+key                              meaning
+===============================  ==========================================================
+``observation``, ``action``      s_t, a_t (inputs; names configurable)
+``("next", "observation")``      s_{t+1} (input, training only)
+``("next", "reward")``           r_{t+1} (input, training only)
+``("cvae", "condition")``        standardised y = [s_t, a_t]
+``("cvae", "target")``           standardised x = [Δs_{t+1}, r_{t+1}]
+``("posterior", "loc"/"scale")`` q_θ(z | y, x)            (encoder)
+``("prior", "loc"/"scale")``     p_θ̂(z | y)               (prior)
+``"latent"``                     z (sampled from the posterior in training, the prior in imagination)
+``("decoder", "loc"/"scale")``   p_φ(x | z, y), in standardised target units
+``("prediction", "target")``     a sample (or the mean) of x, standardised
+``("prediction", "observation")`` s_t + Δs in real units
+``("prediction", "reward")``     r in real units
+===============================  ==========================================================
+
+Predictions live in their own namespace, so they never overwrite ground truth.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import torch
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModule, TensorDictModuleBase, TensorDictSequential
+from tensordict.utils import NestedKey
+from torch import nn
+from torchrl.envs.utils import ExplorationType, exploration_type
+
+from torchrl_cvae.modules.gaussian_mlp import GaussianMLP
+from torchrl_cvae.modules.normalizer import Normalizer
+
+CONDITION_KEY = ("cvae", "condition")
+TARGET_KEY = ("cvae", "target")
+POSTERIOR_LOC, POSTERIOR_SCALE = ("posterior", "loc"), ("posterior", "scale")
+PRIOR_LOC, PRIOR_SCALE = ("prior", "loc"), ("prior", "scale")
+LATENT_KEY = "latent"
+DECODER_LOC, DECODER_SCALE = ("decoder", "loc"), ("decoder", "scale")
+PREDICTED_TARGET = ("prediction", "target")
+PREDICTED_OBSERVATION = ("prediction", "observation")
+PREDICTED_REWARD = ("prediction", "reward")
+
+
+def sampling_is_random() -> bool:
+    """Whether Gaussian heads should sample (``RANDOM`` or unset) or return their mean."""
+    return exploration_type() in (None, ExplorationType.RANDOM)
+
+
+class _GaussianSample(nn.Module):
+    # Reparameterised sample under RANDOM (or no) exploration type, the mean otherwise.
+    def forward(self, loc: torch.Tensor, scale: torch.Tensor) -> torch.Tensor:
+        if sampling_is_random():
+            return loc + scale * torch.randn_like(loc)
+        return loc
+
+
+class _ConditionBuilder(nn.Module):
+    def __init__(self, normalizer: Normalizer) -> None:
+        super().__init__()
+        self.normalizer = normalizer
+
+    def forward(self, observation: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        return self.normalizer(torch.cat([observation, action], dim=-1))
+
+
+class _TargetBuilder(nn.Module):
+    def __init__(self, normalizer: Normalizer) -> None:
+        super().__init__()
+        self.normalizer = normalizer
+
+    def forward(
+        self, observation: torch.Tensor, next_observation: torch.Tensor, reward: torch.Tensor
+    ) -> torch.Tensor:
+        return self.normalizer(torch.cat([next_observation - observation, reward], dim=-1))
+
+
+class _PredictionDecoder(nn.Module):
+    # Standardised x -> (s + Δs, r) in real units (eq. 6).
+    def __init__(self, normalizer: Normalizer) -> None:
+        super().__init__()
+        self.normalizer = normalizer
+
+    def forward(
+        self, observation: torch.Tensor, target: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        x = self.normalizer.denormalize(target)
+        return observation + x[..., :-1], x[..., -1:]
+
+
+class CVAE(TensorDictModuleBase):
+    """Conditional VAE world model of the paper (eqs. 5-6), built from TensorDictModules.
+
+    It holds five TensorDictModules (see the module docstring for the key schema):
+    ``condition`` and ``target`` (standardised inputs and targets, with the normalisers),
+    ``encoder`` q_θ(z|s,a,Δs,r), ``prior`` p_θ̂(z|s,a) and ``decoder`` p_φ(Δs,r|z,s,a). The
+    networks are :class:`~torchrl_cvae.modules.GaussianMLP` (SiLU, bounded variance).
+
+    ``forward`` is the training path (posterior sample -> decoder); :attr:`step_module` is the
+    imagination path used by :class:`~torchrl_cvae.CVAEWorldModel` (prior sample -> decoder ->
+    ``("prediction", "observation")``, ``("prediction", "reward")``). Both sample z and x under
+    ``ExplorationType.RANDOM`` (or no exploration type set) and use the means otherwise.
+
+    Args:
+        observation_dim: dim(s).
+        action_dim: dim(a).
+
+    Keyword Args:
+        latent_dim: dim(z); default ``observation_dim + action_dim`` (paper §5.1).
+        encoder_cells: hidden widths of the encoder. Default: 3 × 200.
+        prior_cells: hidden widths of the prior. Default: 3 × 200.
+        decoder_cells: hidden widths of the decoder. Default: 2 × 200.
+        activation_class: hidden activation. Default: :class:`torch.nn.SiLU`.
+        min_log_var / max_log_var: initial log-variance bounds of every head. Default: -10 / 0.5.
+        normalize_targets: standardise x = (Δs, r) as well as (s, a). Default: ``True``.
+        observation_key / action_key: root keys of s and a. Default: ``"observation"`` / ``"action"``.
+        next_observation_key / reward_key: keys of s' and r. Default: ``("next", "observation")`` /
+            ``("next", "reward")``.
+
+    Examples:
+        >>> from tensordict import TensorDict
+        >>> cvae = CVAE(3, 1, encoder_cells=(16,), prior_cells=(16,), decoder_cells=(16,))
+        >>> td = TensorDict(observation=torch.randn(5, 3), action=torch.randn(5, 1), batch_size=[5])
+        >>> out = cvae.step_module(td)
+        >>> out["prediction", "observation"].shape, out["prediction", "reward"].shape
+        (torch.Size([5, 3]), torch.Size([5, 1]))
+    """
+
+    def __init__(
+        self,
+        observation_dim: int,
+        action_dim: int,
+        *,
+        latent_dim: int | None = None,
+        encoder_cells: Sequence[int] = (200, 200, 200),
+        prior_cells: Sequence[int] = (200, 200, 200),
+        decoder_cells: Sequence[int] = (200, 200),
+        activation_class: type[nn.Module] = nn.SiLU,
+        min_log_var: float = -10.0,
+        max_log_var: float = 0.5,
+        normalize_targets: bool = True,
+        observation_key: NestedKey = "observation",
+        action_key: NestedKey = "action",
+        next_observation_key: NestedKey = ("next", "observation"),
+        reward_key: NestedKey = ("next", "reward"),
+    ) -> None:
+        super().__init__()
+        if observation_dim <= 0 or action_dim <= 0:
+            raise ValueError(
+                f"observation_dim and action_dim must be positive, got {observation_dim}, {action_dim}."
+            )
+        latent_dim = observation_dim + action_dim if latent_dim is None else latent_dim
+        if latent_dim <= 0:
+            raise ValueError(f"latent_dim must be positive, got {latent_dim}.")
+        self.observation_dim, self.action_dim, self.latent_dim = observation_dim, action_dim, latent_dim
+        self.observation_key, self.action_key = observation_key, action_key
+        self.next_observation_key, self.reward_key = next_observation_key, reward_key
+        condition_dim, target_dim = observation_dim + action_dim, observation_dim + 1
+        self.condition_dim, self.target_dim = condition_dim, target_dim
+        heads = dict(
+            activation_class=activation_class, min_log_var=min_log_var, max_log_var=max_log_var
+        )
+
+        condition_normalizer = Normalizer(condition_dim)
+        target_normalizer = Normalizer(target_dim, enabled=normalize_targets)
+        self.condition = TensorDictModule(
+            _ConditionBuilder(condition_normalizer),
+            in_keys=[observation_key, action_key],
+            out_keys=[CONDITION_KEY],
+        )
+        self.target = TensorDictModule(
+            _TargetBuilder(target_normalizer),
+            in_keys=[observation_key, next_observation_key, reward_key],
+            out_keys=[TARGET_KEY],
+        )
+        self.encoder = TensorDictModule(
+            GaussianMLP(condition_dim + target_dim, latent_dim, num_cells=encoder_cells, **heads),
+            in_keys=[CONDITION_KEY, TARGET_KEY],
+            out_keys=[POSTERIOR_LOC, POSTERIOR_SCALE],
+        )
+        self.prior = TensorDictModule(
+            GaussianMLP(condition_dim, latent_dim, num_cells=prior_cells, **heads),
+            in_keys=[CONDITION_KEY],
+            out_keys=[PRIOR_LOC, PRIOR_SCALE],
+        )
+        self.decoder = TensorDictModule(
+            GaussianMLP(latent_dim + condition_dim, target_dim, num_cells=decoder_cells, **heads),
+            in_keys=[LATENT_KEY, CONDITION_KEY],
+            out_keys=[DECODER_LOC, DECODER_SCALE],
+        )
+        sample_posterior = TensorDictModule(
+            _GaussianSample(), in_keys=[POSTERIOR_LOC, POSTERIOR_SCALE], out_keys=[LATENT_KEY]
+        )
+        sample_prior = TensorDictModule(
+            _GaussianSample(), in_keys=[PRIOR_LOC, PRIOR_SCALE], out_keys=[LATENT_KEY]
+        )
+        sample_target = TensorDictModule(
+            _GaussianSample(), in_keys=[DECODER_LOC, DECODER_SCALE], out_keys=[PREDICTED_TARGET]
+        )
+        predict = TensorDictModule(
+            _PredictionDecoder(target_normalizer),
+            in_keys=[observation_key, PREDICTED_TARGET],
+            out_keys=[PREDICTED_OBSERVATION, PREDICTED_REWARD],
+        )
+        # The two paths reuse the modules above; they are kept out of the module tree so the
+        # state dict lists every parameter once.
+        self.__dict__["_training_path"] = TensorDictSequential(
+            self.condition, self.target, self.encoder, sample_posterior, self.decoder
+        )
+        self.__dict__["_step_module"] = TensorDictSequential(
+            self.condition, self.prior, sample_prior, self.decoder, sample_target, predict
+        )
+        self.in_keys = [observation_key, action_key, next_observation_key, reward_key]
+        self.out_keys = list(self._training_path.out_keys)
+
+    @property
+    def condition_normalizer(self) -> Normalizer:
+        """Standardises y = [s, a]."""
+        return self.condition.module.normalizer
+
+    @property
+    def target_normalizer(self) -> Normalizer:
+        """Standardises x = [Δs, r] (identity when ``normalize_targets=False``)."""
+        return self.target.module.normalizer
+
+    @property
+    def step_module(self) -> TensorDictSequential:
+        """Imagination path: (s, a) -> prior -> z -> decoder -> (s + Δs, r) under ``"prediction"``."""
+        return self._step_module
+
+    def fit_normalizers(self, tensordict: TensorDictBase) -> None:
+        """Refit both normalisers on a batch of real transitions (method.md §4, step 1)."""
+        obs = tensordict.get(self.observation_key)
+        self.condition_normalizer.fit(torch.cat([obs, tensordict.get(self.action_key)], dim=-1))
+        delta = tensordict.get(self.next_observation_key) - obs
+        self.target_normalizer.fit(torch.cat([delta, tensordict.get(self.reward_key)], dim=-1))
+
+    def decoder_bound_penalty(self) -> torch.Tensor:
+        """MBPO's log-variance bound penalty of the decoder head."""
+        return self.decoder.module.bound_penalty()
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        """Training path: condition, target, posterior, z ~ q, decoder parameters."""
+        return self._training_path(tensordict)

@@ -1,0 +1,102 @@
+"""Shared plumbing of the CVAE losses: accepted input keys, input validation, reduction."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+from tensordict import TensorDict, TensorDictBase
+from tensordict.utils import NestedKey
+from torchrl.objectives import LossModule
+
+from torchrl_cvae._utils import check_tensor
+from torchrl_cvae.modules.cvae import CONDITION_KEY, CVAE, TARGET_KEY
+from torchrl_cvae.objectives.functional import gaussian_nll
+
+
+class CVAELossBase(LossModule):
+    """Base of the CVAE losses: reads transitions through ``tensor_keys`` and runs the CVAE's modules.
+
+    Subclasses implement ``forward``. Not part of the public API.
+    """
+
+    @dataclass
+    class _AcceptedKeys:
+        """Input keys, remappable with ``set_keys``.
+
+        Attributes:
+            observation: s_t. Default ``"observation"``.
+            action: a_t. Default ``"action"``.
+            next_observation: s_{t+1}. Default ``("next", "observation")``.
+            reward: r_{t+1}. Default ``("next", "reward")``.
+        """
+
+        observation: NestedKey = "observation"
+        action: NestedKey = "action"
+        next_observation: NestedKey = ("next", "observation")
+        reward: NestedKey = ("next", "reward")
+
+    default_keys = _AcceptedKeys
+    tensor_keys: _AcceptedKeys
+    cvae: CVAE
+
+    def __init__(self, cvae: CVAE, *, reduction: str = "mean") -> None:
+        super().__init__()
+        if not isinstance(cvae, CVAE):
+            raise TypeError(f"{type(self).__name__} expects a CVAE, got {type(cvae).__name__}.")
+        if reduction not in ("mean", "sum", "none"):
+            raise ValueError(f"reduction must be one of 'mean', 'sum', 'none', got {reduction!r}.")
+        self.cvae = cvae
+        self.reduction = reduction
+
+    def _forward_value_estimator_keys(self, **kwargs) -> None:
+        pass  # no value estimator
+
+    @property
+    def in_keys(self) -> list[NestedKey]:
+        keys = self.tensor_keys
+        return [keys.observation, keys.action, keys.next_observation, keys.reward]
+
+    def _inputs(self, tensordict: TensorDictBase, *, with_targets: bool = True) -> TensorDictBase:
+        """Validated copy of the inputs under the CVAE's own keys (the caller's td is never written)."""
+        where = type(self).__name__
+        cvae, keys = self.cvae, self.tensor_keys
+        obs = check_tensor(tensordict, keys.observation, last_dim=cvae.observation_dim, where=where)
+        batch = obs.shape[:-1]
+        entries = {
+            cvae.observation_key: obs,
+            cvae.action_key: check_tensor(
+                tensordict, keys.action, last_dim=cvae.action_dim, where=where, batch_shape=batch
+            ),
+        }
+        if with_targets:
+            entries[cvae.next_observation_key] = check_tensor(
+                tensordict, keys.next_observation, last_dim=cvae.observation_dim, where=where,
+                batch_shape=batch,
+            )
+            entries[cvae.reward_key] = check_tensor(
+                tensordict, keys.reward, last_dim=1, where=where, batch_shape=batch
+            )
+        out = TensorDict(batch_size=batch, device=obs.device)
+        for key, value in entries.items():
+            out.set(key, value)
+        return out
+
+    def _decoder_nll(
+        self, td: TensorDictBase, latent_loc: torch.Tensor, latent_scale: torch.Tensor, num_samples: int
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """−(1/n) Σ_i log p_φ(x | z_i, y) with z_i = μ + σ·ε_i (reparameterised, eqs. 7 and 9).
+
+        ``td`` holds the condition and target; returns the NLL ``[*batch]`` and the decoder means
+        ``[n, *batch, target_dim]``.
+        """
+        eps = torch.randn((num_samples, *latent_loc.shape), dtype=latent_loc.dtype,
+                          device=latent_loc.device)
+        condition = td.get(CONDITION_KEY)
+        dec_loc, dec_scale = self.cvae.decoder.module(
+            latent_loc + latent_scale * eps, condition.expand(num_samples, *condition.shape)
+        )
+        return gaussian_nll(td.get(TARGET_KEY), dec_loc, dec_scale).mean(0), dec_loc
+
+    def _reduce(self, value: torch.Tensor, tensordict: TensorDictBase) -> torch.Tensor:
+        return self._reduce_loss(value, tensordict if tensordict.batch_size == value.shape else None)

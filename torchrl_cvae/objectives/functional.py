@@ -1,0 +1,92 @@
+"""Pure loss math of the paper: Gaussian KL and NLL (eqs. 7-9) and multi-bandwidth RBF MMD² (eq. 10).
+
+No modules, no tensordicts: tensors in, tensors out. Every function documents its shapes and the
+reduction it performs.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import torch
+
+#: AMPO's kernel bandwidths (method.md §3.4).
+DEFAULT_MMD_BANDWIDTHS: tuple[float, ...] = (1e-3, 5e-3, 1e-2, 5e-2, 0.1, 1.0, 5.0, 10.0)
+
+_LOG_2PI = math.log(2.0 * math.pi)
+
+
+def gaussian_kl(
+    loc_q: torch.Tensor, scale_q: torch.Tensor, loc_p: torch.Tensor, scale_p: torch.Tensor
+) -> torch.Tensor:
+    """KL(N(loc_q, scale_q²) ‖ N(loc_p, scale_p²)) of diagonal Gaussians, summed over the last dim.
+
+    Inputs ``[*batch, d]`` (broadcastable); output ``[*batch]``.
+
+    Examples:
+        >>> x = torch.randn(4, 3)
+        >>> gaussian_kl(x, torch.ones(4, 3), x, torch.ones(4, 3))
+        tensor([0., 0., 0., 0.])
+    """
+    var_ratio = (scale_q / scale_p).pow(2)
+    mahalanobis = ((loc_q - loc_p) / scale_p).pow(2)
+    return 0.5 * (var_ratio + mahalanobis - 1.0 - var_ratio.log()).sum(-1)
+
+
+def gaussian_nll(value: torch.Tensor, loc: torch.Tensor, scale: torch.Tensor) -> torch.Tensor:
+    """−log N(value; loc, scale²) of a diagonal Gaussian, summed over the last dim.
+
+    Inputs ``[*batch, d]`` (broadcastable); output ``[*batch]``. Includes the ``log 2π`` constant, so it
+    equals ``-Normal(loc, scale).log_prob(value).sum(-1)``.
+
+    Examples:
+        >>> gaussian_nll(torch.zeros(1, 1), torch.zeros(1, 1), torch.ones(1, 1))  # 0.5 * log(2π)
+        tensor([0.9189])
+    """
+    return 0.5 * (((value - loc) / scale).pow(2) + 2.0 * scale.log() + _LOG_2PI).sum(-1)
+
+
+def rbf_kernel(
+    x: torch.Tensor, y: torch.Tensor, bandwidths: Sequence[float] | torch.Tensor
+) -> torch.Tensor:
+    """Sum of RBF kernels ``Σ_σ exp(−‖x_i − y_j‖² / (2σ²))`` between rows: ``[n, d], [m, d] -> [n, m]``."""
+    sigmas = torch.as_tensor(bandwidths, dtype=x.dtype, device=x.device)
+    # Expanded form instead of cdist: its sqrt has no finite gradient at zero distance.
+    sq_dist = (x.pow(2).sum(-1, keepdim=True) + y.pow(2).sum(-1) - 2.0 * x @ y.T).clamp_min(0.0)
+    return torch.exp(-sq_dist.unsqueeze(-1) / (2.0 * sigmas.pow(2))).sum(-1)
+
+
+def mmd_rbf(
+    x: torch.Tensor,
+    y: torch.Tensor,
+    bandwidths: Sequence[float] | torch.Tensor = DEFAULT_MMD_BANDWIDTHS,
+    *,
+    unbiased: bool = True,
+) -> torch.Tensor:
+    """Squared maximum mean discrepancy between samples ``x [n, d]`` and ``y [m, d]``: a scalar.
+
+    The kernel is :func:`rbf_kernel` (a sum over ``bandwidths``). The unbiased estimator drops the
+    diagonal terms of the within-sample sums, so it can be slightly negative when both samples come
+    from one distribution; the biased (V-statistic) estimator is always ≥ 0.
+
+    Examples:
+        >>> x = torch.randn(64, 2)
+        >>> bool(mmd_rbf(x, x + 3.0) > mmd_rbf(x, torch.randn(64, 2)))
+        True
+    """
+    if x.ndim != 2 or y.ndim != 2 or x.shape[-1] != y.shape[-1]:
+        raise ValueError(
+            f"mmd_rbf expects x [n, d] and y [m, d] with one d, got {list(x.shape)} and {list(y.shape)}."
+        )
+    n, m = x.shape[0], y.shape[0]
+    k_xx, k_yy = rbf_kernel(x, x, bandwidths), rbf_kernel(y, y, bandwidths)
+    k_xy = rbf_kernel(x, y, bandwidths)
+    if unbiased:
+        if n < 2 or m < 2:
+            raise ValueError(f"the unbiased MMD needs at least 2 samples on each side, got {n} and {m}.")
+        term_xx = (k_xx.sum() - k_xx.diagonal().sum()) / (n * (n - 1))
+        term_yy = (k_yy.sum() - k_yy.diagonal().sum()) / (m * (m - 1))
+    else:
+        term_xx, term_yy = k_xx.mean(), k_yy.mean()
+    return term_xx + term_yy - 2.0 * k_xy.mean()

@@ -1,0 +1,130 @@
+"""MMD model-adaptation loss (paper eq. 10)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Literal
+
+import torch
+from tensordict import TensorDict, TensorDictBase
+from tensordict.nn import dispatch
+from tensordict.utils import NestedKey
+
+from torchrl_cvae.modules.cvae import CVAE, POSTERIOR_LOC, POSTERIOR_SCALE, PRIOR_LOC, PRIOR_SCALE
+from torchrl_cvae.objectives._cvae_loss import CVAELossBase
+from torchrl_cvae.objectives.functional import DEFAULT_MMD_BANDWIDTHS, mmd_rbf
+
+
+class MMDLoss(CVAELossBase):
+    """MMD² between encoder features of real transitions and prior features of simulated ones (eq. 10).
+
+    Real transitions (s, a, s', r) from the real buffer give z_e ~ q_θ(z|s,a,Δs,r); simulated
+    (s, a) pairs from the model buffer give z_m ~ p_θ̂(z|s,a). Minimising MMD²(z_e, z_m) pulls the
+    environment model's features on its own rollouts towards the features of real data. The kernel
+    is a sum of RBF kernels over ``bandwidths``; the unbiased estimator can be slightly negative.
+
+    The input is a tensordict with two sub-tensordicts of any batch sizes: ``"real"`` (full
+    transitions) and ``"model"`` (``observation`` and ``action``), e.g.
+    ``TensorDict(real=real_batch, model=model_batch)``.
+
+    Args:
+        cvae: the :class:`~torchrl_cvae.modules.CVAE`.
+
+    Keyword Args:
+        bandwidths: RBF bandwidths σ. Default: AMPO's ``[1e-3, 5e-3, 1e-2, 5e-2, 0.1, 1, 5, 10]``.
+        coeff: weight of the term, schedulable. Default: ``1.0``.
+        feature: ``"mean"`` (latent means, the default) or ``"sample"`` (reparameterised samples).
+        update: ``"prior"`` (encoder features detached, the default) or ``"prior_and_encoder"``.
+        unbiased: use the unbiased estimator. Default: ``True``.
+
+    Output keys: ``loss_mmd`` and the detached diagnostic ``mmd``.
+
+    Examples:
+        >>> from tensordict import TensorDict
+        >>> cvae = CVAE(3, 1, encoder_cells=(16,), prior_cells=(16,), decoder_cells=(16,))
+        >>> real = TensorDict(observation=torch.randn(8, 3), action=torch.randn(8, 1),
+        ...                   next=TensorDict(observation=torch.randn(8, 3),
+        ...                                   reward=torch.randn(8, 1), batch_size=[8]),
+        ...                   batch_size=[8])
+        >>> model = TensorDict(observation=torch.randn(6, 3), action=torch.randn(6, 1), batch_size=[6])
+        >>> MMDLoss(cvae)(TensorDict(real=real, model=model))["loss_mmd"].shape
+        torch.Size([])
+    """
+
+    @dataclass
+    class _AcceptedKeys(CVAELossBase._AcceptedKeys):
+        """Input keys, remappable with ``set_keys``.
+
+        Attributes:
+            real: sub-tensordict of real transitions. Default ``"real"``.
+            model: sub-tensordict of simulated (s, a). Default ``"model"``.
+            observation, action, next_observation, reward: keys inside those sub-tensordicts.
+        """
+
+        real: NestedKey = "real"
+        model: NestedKey = "model"
+
+    default_keys = _AcceptedKeys
+    tensor_keys: _AcceptedKeys
+    _schedulable_buffers = frozenset({"coeff"})
+
+    def __init__(
+        self,
+        cvae: CVAE,
+        *,
+        bandwidths: Sequence[float] = DEFAULT_MMD_BANDWIDTHS,
+        coeff: float = 1.0,
+        feature: Literal["mean", "sample"] = "mean",
+        update: Literal["prior", "prior_and_encoder"] = "prior",
+        unbiased: bool = True,
+    ) -> None:
+        super().__init__(cvae)
+        if feature not in ("mean", "sample"):
+            raise ValueError(f"feature must be 'mean' or 'sample', got {feature!r}.")
+        if update not in ("prior", "prior_and_encoder"):
+            raise ValueError(f"update must be 'prior' or 'prior_and_encoder', got {update!r}.")
+        bandwidths = torch.as_tensor(list(bandwidths), dtype=torch.float32)
+        if bandwidths.numel() == 0 or (bandwidths <= 0).any():
+            raise ValueError(f"bandwidths must be a non-empty list of positive numbers, got {bandwidths}.")
+        self.register_buffer("bandwidths", bandwidths)
+        self.register_coeff_buffer("coeff", coeff)
+        self.feature, self.update, self.unbiased = feature, update, unbiased
+
+    @property
+    def in_keys(self) -> list[NestedKey]:
+        keys = self.tensor_keys
+        return [*(_join(keys.real, k) for k in super().in_keys),
+                _join(keys.model, keys.observation), _join(keys.model, keys.action)]
+
+    @property
+    def out_keys(self) -> list[str]:
+        return ["loss_mmd", "mmd"]
+
+    def _features(self, loc: torch.Tensor, scale: torch.Tensor) -> torch.Tensor:
+        if self.feature == "mean":
+            return loc
+        return loc + scale * torch.randn_like(loc)
+
+    @dispatch
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        cvae, keys = self.cvae, self.tensor_keys
+        for key in (keys.real, keys.model):
+            if key not in tensordict.keys(include_nested=True):
+                raise KeyError(f"MMDLoss: missing sub-tensordict {key!r} (expected 'real' and 'model').")
+        real = cvae.condition(self._inputs(tensordict.get(keys.real)))
+        with torch.set_grad_enabled(self.update == "prior_and_encoder" and torch.is_grad_enabled()):
+            real = cvae.encoder(cvae.target(real))
+            z_real = self._features(real.get(POSTERIOR_LOC), real.get(POSTERIOR_SCALE))
+        model = cvae.prior(cvae.condition(self._inputs(tensordict.get(keys.model), with_targets=False)))
+        z_model = self._features(model.get(PRIOR_LOC), model.get(PRIOR_SCALE))
+        mmd = mmd_rbf(z_real.flatten(0, -2), z_model.flatten(0, -2), self.bandwidths,
+                      unbiased=self.unbiased)
+        out = TensorDict(loss_mmd=self.coeff * mmd, mmd=mmd.detach())
+        self._clear_weakrefs(tensordict, out)
+        return out
+
+
+def _join(prefix: NestedKey, key: NestedKey) -> tuple[str, ...]:
+    as_tuple = lambda k: (k,) if isinstance(k, str) else tuple(k)  # noqa: E731
+    return as_tuple(prefix) + as_tuple(key)

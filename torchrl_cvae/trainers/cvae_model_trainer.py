@@ -1,0 +1,257 @@
+"""One model-training round of the CVAE (method.md §4): normalisers, ELBO, distillation, NLL, MMD."""
+
+from __future__ import annotations
+
+import copy
+import time
+from collections.abc import Callable
+
+import torch
+from tensordict import TensorDict, TensorDictBase
+from torchrl.envs.utils import ExplorationType, set_exploration_type
+from tqdm.auto import tqdm
+
+from torchrl_cvae._utils import check_tensor
+from torchrl_cvae.modules.cvae import PREDICTED_OBSERVATION, PREDICTED_REWARD, CVAE
+from torchrl_cvae.objectives import ELBOLoss, MMDLoss, PriorDistillationLoss, WorldModelNLLLoss
+from torchrl_cvae.objectives.functional import DEFAULT_MMD_BANDWIDTHS
+
+
+class CVAEModelTrainer:
+    """Trains a :class:`~torchrl_cvae.modules.CVAE` on a buffer of real transitions, round after round.
+
+    :meth:`train` runs method.md §4 steps 1-4 on all real data so far:
+
+    1. refit the normalisers; split off a hold-out set (``holdout_ratio`` of the data, at most
+       ``max_holdout`` transitions);
+    2. ELBO training (eq. 7) of encoder, prior and decoder;
+    3. prior distillation (eq. 8), prior only;
+    4. NLL fine-tuning (eq. 9) of prior and decoder (``finetune_nll``).
+
+    Each phase stops when its hold-out loss has not improved by more than ``min_improvement``
+    (relative) for ``patience`` epochs, or after ``max_epochs``, and keeps the best hold-out weights
+    (MBPO's rule). :meth:`adapt` is step 5, MMD adaptation (eq. 10), for after model rollouts exist.
+    Weights and optimiser states persist between rounds; nothing is reset.
+
+    Args:
+        cvae: the model to train (in place).
+
+    Keyword Args:
+        lr: Adam learning rate of the three phases. Default: ``1e-3``.
+        weight_decay: Adam weight decay. Default: ``0``.
+        batch_size: minibatch size. Default: ``256``.
+        holdout_ratio / max_holdout: the hold-out split. Default: ``0.2`` / ``5000``.
+        max_epochs: cap on the epochs of each phase. Default: ``200``.
+        patience / min_improvement: early stopping. Default: ``5`` / ``0.01``.
+        distill / finetune_nll: run steps 3 / 4. Default: ``True`` / ``True``.
+        kl_coeff, num_samples, bound_coeff: passed to the losses.
+        mmd_lr / mmd_betas: Adam of the adaptation steps. Default: ``1e-4`` / ``(0.5, 0.999)`` (AMPO).
+        mmd_coeff, mmd_bandwidths, mmd_feature, mmd_update: passed to :class:`~torchrl_cvae.objectives.MMDLoss`.
+        progress: show a tqdm bar per phase. Default: ``False``.
+
+    Examples:
+        >>> from tensordict import TensorDict
+        >>> cvae = CVAE(2, 1, encoder_cells=(16,), prior_cells=(16,), decoder_cells=(16,))
+        >>> s, a = torch.randn(300, 2), torch.randn(300, 1)
+        >>> data = TensorDict(observation=s, action=a, next=TensorDict(
+        ...     observation=s + 0.1 * a, reward=s[:, :1], batch_size=[300]), batch_size=[300])
+        >>> metrics = CVAEModelTrainer(cvae, max_epochs=3).train(data)
+        >>> sorted(metrics)[:4]
+        ['distill_epochs', 'elbo_epochs', 'holdout_elbo', 'holdout_env_nll']
+    """
+
+    def __init__(
+        self,
+        cvae: CVAE,
+        *,
+        lr: float = 1e-3,
+        weight_decay: float = 0.0,
+        batch_size: int = 256,
+        holdout_ratio: float = 0.2,
+        max_holdout: int = 5000,
+        max_epochs: int = 200,
+        patience: int = 5,
+        min_improvement: float = 0.01,
+        distill: bool = True,
+        finetune_nll: bool = True,
+        kl_coeff: float = 1.0,
+        num_samples: int = 1,
+        bound_coeff: float = 0.01,
+        mmd_lr: float = 1e-4,
+        mmd_betas: tuple[float, float] = (0.5, 0.999),
+        mmd_coeff: float = 1.0,
+        mmd_bandwidths: tuple[float, ...] = DEFAULT_MMD_BANDWIDTHS,
+        mmd_feature: str = "mean",
+        mmd_update: str = "prior",
+        progress: bool = False,
+    ) -> None:
+        if not 0.0 < holdout_ratio < 1.0:
+            raise ValueError(f"holdout_ratio must be in (0, 1), got {holdout_ratio}.")
+        for name, value in dict(batch_size=batch_size, max_holdout=max_holdout,
+                                max_epochs=max_epochs, patience=patience).items():
+            if value < 1:
+                raise ValueError(f"{name} must be >= 1, got {value}.")
+        self.cvae = cvae
+        self.batch_size, self.holdout_ratio, self.max_holdout = batch_size, holdout_ratio, max_holdout
+        self.max_epochs, self.patience, self.min_improvement = max_epochs, patience, min_improvement
+        self.distill, self.finetune_nll, self.progress = distill, finetune_nll, progress
+
+        self.elbo_loss = ELBOLoss(cvae, kl_coeff=kl_coeff, num_samples=num_samples,
+                                  bound_coeff=bound_coeff)
+        self.distill_loss = PriorDistillationLoss(cvae)
+        self.nll_loss = WorldModelNLLLoss(cvae, num_samples=num_samples, bound_coeff=bound_coeff)
+        self.mmd_loss = MMDLoss(cvae, bandwidths=mmd_bandwidths, coeff=mmd_coeff,
+                                feature=mmd_feature, update=mmd_update)
+        adam = dict(lr=lr, weight_decay=weight_decay)
+        self.elbo_optim = torch.optim.Adam(cvae.parameters(), **adam)
+        self.distill_optim = torch.optim.Adam(cvae.prior.parameters(), **adam)
+        self.nll_optim = torch.optim.Adam(
+            [*cvae.prior.parameters(), *cvae.decoder.parameters()], **adam
+        )
+        adapted = [*cvae.prior.parameters()]
+        if mmd_update == "prior_and_encoder":
+            adapted += [*cvae.encoder.parameters()]
+        self.mmd_optim = torch.optim.Adam(adapted, lr=mmd_lr, betas=mmd_betas)
+        self.rounds = 0
+
+    # ------------------------------------------------------------------------------ public API
+    def train(self, data: TensorDictBase) -> dict[str, float]:
+        """Run one model-training round on ``data`` (all real transitions, batch ``[N]``)."""
+        start = time.perf_counter()
+        data = self._check_data(data, "train")
+        n_holdout = min(int(self.holdout_ratio * data.shape[0]), self.max_holdout)
+        if data.shape[0] - n_holdout < 2 or n_holdout < 2:
+            raise ValueError(f"train needs at least 10 transitions, got {data.shape[0]}.")
+        perm = torch.randperm(data.shape[0], device=data.device)
+        holdout, train = data[perm[:n_holdout]], data[perm[n_holdout:]]
+        self.cvae.fit_normalizers(train)
+
+        metrics: dict[str, float] = {}
+        metrics["elbo_epochs"] = self._fit(
+            self.elbo_loss, self.elbo_optim, train, holdout,
+            lambda out: out["nll"] + out["kl"], "elbo",
+        )
+        if self.distill:
+            metrics["distill_epochs"] = self._fit(
+                self.distill_loss, self.distill_optim, train, holdout,
+                lambda out: out["prior_kl"], "distill",
+            )
+        if self.finetune_nll:
+            metrics["nll_epochs"] = self._fit(
+                self.nll_loss, self.nll_optim, train, holdout, lambda out: out["nll"], "nll"
+            )
+        metrics.update({f"holdout_{k}": v for k, v in self.evaluate(holdout).items()})
+        self.rounds += 1
+        metrics.update(num_train=float(train.shape[0]), num_holdout=float(n_holdout),
+                       seconds=time.perf_counter() - start)
+        return metrics
+
+    @torch.no_grad()
+    def evaluate(self, data: TensorDictBase) -> dict[str, float]:
+        """Hold-out style metrics on ``data``: ELBO, prior KL, env NLL, one-step MSEs (real units).
+
+        ``one_step_mse`` is the environment model's (prior mean → decoder mean) squared error of
+        s_{t+1}, averaged over transitions and dimensions; ``zero_change_mse`` is the same for the
+        predictor s_{t+1} = s_t, the baseline a useful model must beat.
+        """
+        data = self._check_data(data, "evaluate")
+        elbo = self._mean_over(data, self.elbo_loss, "elbo")
+        prior_kl = self._mean_over(data, self.distill_loss, "prior_kl")
+        nll = self._mean_over(data, self.nll_loss, "nll")
+        with set_exploration_type(ExplorationType.DETERMINISTIC):
+            pred = self.cvae.step_module(data.select(self.cvae.observation_key, self.cvae.action_key))
+        next_obs = data.get(self.cvae.next_observation_key)
+        obs = data.get(self.cvae.observation_key)
+        return dict(
+            elbo=elbo, prior_kl=prior_kl, env_nll=nll,
+            one_step_mse=(pred.get(PREDICTED_OBSERVATION) - next_obs).pow(2).mean().item(),
+            zero_change_mse=(obs - next_obs).pow(2).mean().item(),
+            reward_mse=(pred.get(PREDICTED_REWARD) - data.get(self.cvae.reward_key)).pow(2).mean().item(),
+        )
+
+    def adapt(self, real: TensorDictBase, model: TensorDictBase, *, steps: int) -> dict[str, float]:
+        """MMD adaptation (eq. 10): ``steps`` Adam steps on minibatches of real and simulated data."""
+        if steps < 0:
+            raise ValueError(f"steps must be >= 0, got {steps}.")
+        real = self._check_data(real, "adapt")
+        mmd_values = []
+        for _ in range(steps):
+            batch = TensorDict(real=_sample(real, self.batch_size), model=_sample(model, self.batch_size))
+            out = self.mmd_loss(batch)
+            self.mmd_optim.zero_grad(set_to_none=True)
+            out["loss_mmd"].backward()
+            self.mmd_optim.step()
+            mmd_values.append(out["mmd"].item())
+        return dict(mmd_first=mmd_values[0] if mmd_values else float("nan"),
+                    mmd_last=mmd_values[-1] if mmd_values else float("nan"), adapt_steps=float(steps))
+
+    def state_dict(self) -> dict:
+        """Optimiser states and the round counter (the CVAE's weights are in ``cvae.state_dict()``)."""
+        return dict(rounds=self.rounds, elbo_optim=self.elbo_optim.state_dict(),
+                    distill_optim=self.distill_optim.state_dict(),
+                    nll_optim=self.nll_optim.state_dict(), mmd_optim=self.mmd_optim.state_dict())
+
+    def load_state_dict(self, state: dict) -> None:
+        self.rounds = state["rounds"]
+        for name in ("elbo_optim", "distill_optim", "nll_optim", "mmd_optim"):
+            getattr(self, name).load_state_dict(state[name])
+
+    # -------------------------------------------------------------------------------- internals
+    def _check_data(self, data: TensorDictBase, where: str) -> TensorDictBase:
+        cvae = self.cvae
+        if data.ndim != 1:
+            data = data.reshape(-1)
+        where = f"CVAEModelTrainer.{where}"
+        check_tensor(data, cvae.observation_key, last_dim=cvae.observation_dim, where=where)
+        check_tensor(data, cvae.action_key, last_dim=cvae.action_dim, where=where)
+        check_tensor(data, cvae.next_observation_key, last_dim=cvae.observation_dim, where=where)
+        check_tensor(data, cvae.reward_key, last_dim=1, where=where)
+        return data.select(*cvae.in_keys)
+
+    def _fit(
+        self,
+        loss_module,
+        optimizer: torch.optim.Optimizer,
+        train: TensorDictBase,
+        holdout: TensorDictBase,
+        holdout_metric: Callable[[TensorDictBase], torch.Tensor],
+        phase: str,
+    ) -> float:
+        best = self._holdout(loss_module, holdout, holdout_metric)
+        best_state = copy.deepcopy(self.cvae.state_dict())
+        stale, epoch = 0, 0
+        bar = tqdm(total=self.max_epochs, desc=f"model/{phase}", disable=not self.progress, leave=False)
+        for epoch in range(1, self.max_epochs + 1):
+            for index in torch.randperm(train.shape[0], device=train.device).split(self.batch_size):
+                out = loss_module(train[index])
+                loss = sum(v for k, v in out.items() if k.startswith("loss_"))
+                optimizer.zero_grad(set_to_none=True)
+                loss.backward()
+                optimizer.step()
+            current = self._holdout(loss_module, holdout, holdout_metric)
+            bar.update(1)
+            bar.set_postfix(holdout=f"{current:.4g}")
+            if (best - current) / max(abs(best), 1e-8) > self.min_improvement:
+                best, stale = current, 0
+                best_state = copy.deepcopy(self.cvae.state_dict())
+            else:
+                stale += 1
+                if stale >= self.patience:
+                    break
+        bar.close()
+        self.cvae.load_state_dict(best_state)
+        return float(epoch)
+
+    @torch.no_grad()
+    def _holdout(self, loss_module, holdout: TensorDictBase, metric) -> float:
+        total = 0.0
+        for chunk in holdout.split(4096):
+            total += metric(loss_module(chunk)).item() * chunk.shape[0]
+        return total / holdout.shape[0]
+
+    def _mean_over(self, data: TensorDictBase, loss_module, key: str) -> float:
+        return self._holdout(loss_module, data, lambda out: out[key])
+
+
+def _sample(data: TensorDictBase, n: int) -> TensorDictBase:
+    return data[torch.randint(data.shape[0], (n,), device=data.device)]
