@@ -1,6 +1,33 @@
 """Environments: the CVAE world model as a TorchRL env, and the paper's tasks."""
 
-from torchrl_cvae.envs.cvae_world_model import CVAEWorldModel
-from torchrl_cvae.envs.learned_model_env import LearnedModelEnv, TerminationFn, never_terminates
+from torchrl_cvae.envs.reacher3d import Reacher3DEnv, reacher3d_fingertip, reacher3d_reward
+from torchrl_cvae.envs.tasks import (
+    PAPER_MAX_EPISODE_STEPS,
+    REACHER3D_ID,
+    TASKS,
+    TaskSpec,
+    get_task,
+    register_envs,
+)
+from torchrl_cvae.envs.termination import (
+    get_termination_fn,
+    hopper_termination,
+    inverted_pendulum_termination,
+    no_termination,
+)
 
-__all__ = ["CVAEWorldModel", "LearnedModelEnv", "TerminationFn", "never_terminates"]
+__all__ = [
+    "PAPER_MAX_EPISODE_STEPS",
+    "REACHER3D_ID",
+    "TASKS",
+    "Reacher3DEnv",
+    "TaskSpec",
+    "get_task",
+    "get_termination_fn",
+    "hopper_termination",
+    "inverted_pendulum_termination",
+    "no_termination",
+    "reacher3d_fingertip",
+    "reacher3d_reward",
+    "register_envs",
+]
