@@ -108,6 +108,23 @@ def test_inverted_pendulum_threshold():
     ]
 
 
+def test_hopper_clipped_velocity_corner_case():
+    """Documented limitation: a raw |qvel| >= 100 is unhealthy, but the observation clips it to 10.
+
+    Random policies never get there (0 disagreements in 150k steps when this was written),
+    so the rule is unobservable rather than wrong; this test pins the behaviour down.
+    """
+    env = gym.make("Hopper-v5").unwrapped
+    env.reset(seed=0)
+    qvel = env.init_qvel.copy()
+    qvel[3] = 150.0  # a joint velocity, not the torso's
+    env.set_state(env.init_qpos, qvel)
+    assert not env.is_healthy
+    obs = torch.as_tensor(env._get_obs())
+    assert obs[8] == 10.0
+    assert not hopper_termination(obs, None, obs).item()
+
+
 def test_get_termination_fn():
     assert get_termination_fn("inverted_pendulum") is inverted_pendulum_termination
     assert get_termination_fn("hopper") is hopper_termination

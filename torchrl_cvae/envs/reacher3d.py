@@ -164,6 +164,9 @@ class Reacher3DEnv(MujocoEnv, utils.EzPickle):
         ((17,), (7,), 150)
     """
 
+    # render_fps is added per instance (it depends on frame_skip); gym.make reads the modes here.
+    metadata: dict[str, Any] = {"render_modes": ["human", "rgb_array", "depth_array", "rgbd_tuple"]}
+
     def __init__(
         self,
         xml_file: str | None = None,
@@ -196,10 +199,7 @@ class Reacher3DEnv(MujocoEnv, utils.EzPickle):
             **kwargs,
         )
         # Set after MujocoEnv.__init__ so that a non-default frame_skip passes its fps check.
-        self.metadata = {
-            "render_modes": ["human", "rgb_array", "depth_array", "rgbd_tuple"],
-            "render_fps": int(np.round(1.0 / self.dt)),
-        }
+        self.metadata = {**self.metadata, "render_fps": int(np.round(1.0 / self.dt))}
         self._fingertip_site = self.model.site("fingertip").id
 
     @property
