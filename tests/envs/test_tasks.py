@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import json
+import subprocess
+import sys
 from pathlib import Path
 
 import gymnasium as gym
@@ -161,6 +164,19 @@ def test_paper_horizon_truncates_not_terminates(name):
     assert not rollout["next", "terminated"].any()
     assert rollout["next", "done"].squeeze(-1).tolist() == truncated.tolist()
     env.close()
+
+
+def test_task_returns_benchmark_runs(tmp_path):
+    script = Path(__file__).resolve().parents[2] / "benchmarks" / "task_returns.py"
+    output = tmp_path / "returns.json"
+    args = ["--episodes", "2", "--tasks", "inverted_pendulum", "reacher3d", "--output", str(output)]
+    subprocess.run([sys.executable, str(script), *args], check=True, capture_output=True, timeout=120)
+    record = json.loads(output.read_text())
+    assert record["settings"]["max_steps"] == 150
+    ip, reacher3d = record["tasks"]["inverted_pendulum"], record["tasks"]["reacher3d"]
+    assert reacher3d["zero"]["lengths"] == [150, 150]
+    assert reacher3d["random"]["mean"] < reacher3d["zero"]["mean"] < 0
+    assert all(n < 150 for n in ip["random"]["lengths"])  # a random pendulum falls
 
 
 if __name__ == "__main__":
