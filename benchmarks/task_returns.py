@@ -76,11 +76,13 @@ def main() -> None:
                 for policy in ("zero", "random")
             },
         }
-        zero, rand = results[name]["zero"], results[name]["random"]
-        print(
-            f"{name:18s} zero {zero['mean']:9.1f} ± {zero['std']:6.1f} (len {zero['mean_length']:5.1f})"
-            f"   random {rand['mean']:9.1f} ± {rand['std']:6.1f} (len {rand['mean_length']:5.1f})"
-        )
+        line = [f"{name:18s}"]
+        for policy in ("zero", "random"):
+            r = results[name][policy]
+            line.append(
+                f"{policy} {r['mean']:9.1f} ± {r['std']:6.1f} (len {r['mean_length']:5.1f})"
+            )
+        print("   ".join(line))
 
     record = {
         "settings": {

@@ -101,7 +101,9 @@ def test_reward_from_observation_matches_env(env):
         rewards.append(reward)
     obs, act = np.stack(observations), np.stack(actions).astype(np.float64)
     np.testing.assert_allclose(reacher3d_reward(obs, act)[:, 0], rewards, atol=1e-9)
-    batched = reacher3d_reward(torch.as_tensor(obs).view(4, 25, 17), torch.as_tensor(act).view(4, 25, 7))
+    batched = reacher3d_reward(
+        torch.as_tensor(obs).view(4, 25, 17), torch.as_tensor(act).view(4, 25, 7)
+    )
     assert batched.shape == (4, 25, 1)
     np.testing.assert_allclose(batched.reshape(-1).numpy(), rewards, atol=1e-9)
 

@@ -71,7 +71,7 @@ def test_six_paper_tasks():
 
 
 def test_get_task_unknown():
-    with pytest.raises(ValueError, match="hopper.*inverted_pendulum.*pusher.*reacher"):
+    with pytest.raises(ValueError, match=r"hopper.*inverted_pendulum.*pusher.*reacher"):
         get_task("walker2d")
 
 
@@ -170,7 +170,9 @@ def test_task_returns_benchmark_runs(tmp_path):
     script = Path(__file__).resolve().parents[2] / "benchmarks" / "task_returns.py"
     output = tmp_path / "returns.json"
     args = ["--episodes", "2", "--tasks", "inverted_pendulum", "reacher3d", "--output", str(output)]
-    subprocess.run([sys.executable, str(script), *args], check=True, capture_output=True, timeout=120)
+    subprocess.run(
+        [sys.executable, str(script), *args], check=True, capture_output=True, timeout=120
+    )
     record = json.loads(output.read_text())
     assert record["settings"]["max_steps"] == 150
     ip, reacher3d = record["tasks"]["inverted_pendulum"], record["tasks"]["reacher3d"]

@@ -130,7 +130,7 @@ def test_get_termination_fn():
     assert get_termination_fn("hopper") is hopper_termination
     assert get_termination_fn("none") is no_termination
     assert get_termination_fn(None) is no_termination
-    with pytest.raises(ValueError, match="hopper.*inverted_pendulum.*none"):
+    with pytest.raises(ValueError, match=r"hopper.*inverted_pendulum.*none"):
         get_termination_fn("walker")
 
 

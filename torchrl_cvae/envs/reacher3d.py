@@ -13,7 +13,7 @@ imported (see :func:`torchrl_cvae.envs.tasks.register_envs`).
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import Any, ClassVar, TypeVar
 
 import mujoco
 import numpy as np
@@ -103,9 +103,7 @@ def reacher3d_fingertip(joint_positions: ArrayT) -> ArrayT:
     return xp.stack([v[i] + _SHOULDER[i] for i in range(3)], -1)
 
 
-def reacher3d_reward(
-    observation: ArrayT, action: ArrayT, ctrl_cost_weight: float = 0.01
-) -> ArrayT:
+def reacher3d_reward(observation: ArrayT, action: ArrayT, ctrl_cost_weight: float = 0.01) -> ArrayT:
     """Reacher3D reward, ``-‖fingertip - goal‖² - ctrl_cost_weight · ‖action‖²``.
 
     The environment evaluates it on the observation reached *after* the step (the Gymnasium
@@ -165,7 +163,9 @@ class Reacher3DEnv(MujocoEnv, utils.EzPickle):
     """
 
     # render_fps is added per instance (it depends on frame_skip); gym.make reads the modes here.
-    metadata: dict[str, Any] = {"render_modes": ["human", "rgb_array", "depth_array", "rgbd_tuple"]}
+    metadata: ClassVar[dict[str, Any]] = {
+        "render_modes": ["human", "rgb_array", "depth_array", "rgbd_tuple"]
+    }
 
     def __init__(
         self,

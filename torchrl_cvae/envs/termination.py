@@ -16,7 +16,7 @@ far as the observation allows; see each function for the corner cases.
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 import torch
 
