@@ -7,6 +7,13 @@ from tensordict import TensorDictBase
 from tensordict.utils import NestedKey
 
 
+class MissingKeyError(KeyError):
+    """A ``KeyError`` whose message prints as written (``KeyError`` would repr-quote it)."""
+
+    def __str__(self) -> str:
+        return str(self.args[0]) if self.args else ""
+
+
 def check_tensor(
     tensordict: TensorDictBase,
     key: NestedKey,
@@ -23,7 +30,7 @@ def check_tensor(
     """
     if key not in tensordict.keys(include_nested=True):
         present = sorted(str(k) for k in tensordict.keys(include_nested=True, leaves_only=True))
-        raise KeyError(f"{where}: missing key {key!r}; the tensordict holds {present}.")
+        raise MissingKeyError(f"{where}: missing key {key!r}; the tensordict holds {present}.")
     value = tensordict.get(key)
     if value.ndim == 0 or value.shape[-1] != last_dim:
         raise ValueError(

@@ -1,5 +1,7 @@
 """Environments: the CVAE world model as a TorchRL env, and the paper's tasks."""
 
+from torchrl_cvae.envs.cvae_world_model import CVAEWorldModel
+from torchrl_cvae.envs.learned_model_env import LearnedModelEnv
 from torchrl_cvae.envs.reacher3d import Reacher3DEnv, reacher3d_fingertip, reacher3d_reward
 from torchrl_cvae.envs.tasks import (
     PAPER_MAX_EPISODE_STEPS,
@@ -10,6 +12,7 @@ from torchrl_cvae.envs.tasks import (
     register_envs,
 )
 from torchrl_cvae.envs.termination import (
+    TerminationFn,
     get_termination_fn,
     hopper_termination,
     inverted_pendulum_termination,
@@ -17,6 +20,9 @@ from torchrl_cvae.envs.termination import (
 )
 
 __all__ = [
+    "CVAEWorldModel",
+    "LearnedModelEnv",
+    "TerminationFn",
     "PAPER_MAX_EPISODE_STEPS",
     "REACHER3D_ID",
     "TASKS",

@@ -47,7 +47,7 @@ class CVAEWorldModel(LearnedModelEnv):
         >>> start = TensorDict(observation=torch.zeros(16, 4), batch_size=[16])
         >>> model_env.rollout(5, tensordict=start).shape
         torch.Size([16, 5])
-        >>> check_env_specs(model_env, tensordict=start)
+        >>> check_env_specs(model_env, tensordict=model_env.reset(start))
     """
 
     world_model: CVAE

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 
 import torch
 from tensordict import TensorDict, TensorDictBase
@@ -11,19 +11,8 @@ from torchrl.data import Categorical, Composite, TensorSpec, Unbounded
 from torchrl.envs.model_based import ModelBasedEnvBase
 
 from torchrl_cvae._utils import check_tensor
-
-#: ``fn(observation, action, next_observation) -> terminated`` with a bool result of shape ``[*batch, 1]``.
-TerminationFn = Callable[[torch.Tensor, torch.Tensor, torch.Tensor], torch.Tensor]
-
-PREDICTED_OBSERVATION = ("prediction", "observation")
-PREDICTED_REWARD = ("prediction", "reward")
-
-
-def never_terminates(
-    observation: torch.Tensor, action: torch.Tensor, next_observation: torch.Tensor
-) -> torch.Tensor:
-    """The default termination function: ``False`` for every transition."""
-    return torch.zeros(*next_observation.shape[:-1], 1, dtype=torch.bool, device=next_observation.device)
+from torchrl_cvae.envs.termination import TerminationFn, no_termination
+from torchrl_cvae.modules.cvae import PREDICTED_OBSERVATION, PREDICTED_REWARD
 
 
 class LearnedModelEnv(ModelBasedEnvBase):
@@ -72,7 +61,7 @@ class LearnedModelEnv(ModelBasedEnvBase):
         )
         batch = self.batch_size
         self._observation_key, self._action_key = observation_key, action_key
-        self.termination_fn = never_terminates if termination_fn is None else termination_fn
+        self.termination_fn = no_termination if termination_fn is None else termination_fn
         self.validate_inputs = validate_inputs
         obs_spec = observation_spec.clone().to(self.device)
         if len(obs_spec.shape) != 1:

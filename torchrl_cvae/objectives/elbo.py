@@ -6,7 +6,14 @@ import torch
 from tensordict import TensorDict, TensorDictBase
 from tensordict.nn import dispatch
 
-from torchrl_cvae.modules.cvae import CVAE, POSTERIOR_LOC, POSTERIOR_SCALE, PRIOR_LOC, PRIOR_SCALE
+from torchrl_cvae.modules.cvae import (
+    CVAE,
+    POSTERIOR_LOC,
+    POSTERIOR_SCALE,
+    PRIOR_LOC,
+    PRIOR_SCALE,
+    TARGET_KEY,
+)
 from torchrl_cvae.objectives._cvae_loss import CVAELossBase
 from torchrl_cvae.objectives.functional import gaussian_kl
 
@@ -33,8 +40,8 @@ class ELBOLoss(CVAELossBase):
         reduction: ``"mean"``, ``"sum"`` or ``"none"``. Default: ``"mean"``.
 
     Output keys: ``loss_reconstruction``, ``loss_kl``, ``loss_bounds`` (summed by the caller) and the
-    detached diagnostics ``kl``, ``nll``, ``elbo`` (= −(nll + kl), per transition), ``posterior_scale``,
-    ``prior_scale``.
+    detached diagnostics ``kl``, ``nll``, ``elbo`` (= −(nll + kl), per transition), ``mse`` (squared
+    error of the decoder mean, standardised units), ``posterior_scale``, ``prior_scale``.
 
     Examples:
         >>> from tensordict import TensorDict
@@ -68,7 +75,7 @@ class ELBOLoss(CVAELossBase):
 
     @property
     def out_keys(self) -> list[str]:
-        return ["loss_reconstruction", "loss_kl", "loss_bounds", "kl", "nll", "elbo",
+        return ["loss_reconstruction", "loss_kl", "loss_bounds", "kl", "nll", "elbo", "mse",
                 "posterior_scale", "prior_scale"]
 
     @dispatch
@@ -79,7 +86,7 @@ class ELBOLoss(CVAELossBase):
         post_loc, post_scale = td.get(POSTERIOR_LOC), td.get(POSTERIOR_SCALE)
         kl = gaussian_kl(post_loc, post_scale, td.get(PRIOR_LOC), td.get(PRIOR_SCALE))
 
-        nll, _ = self._decoder_nll(td, post_loc, post_scale, self.num_samples)
+        nll, dec_loc = self._decoder_nll(td, post_loc, post_scale, self.num_samples)
 
         loss_reconstruction = self._reduce(nll, tensordict)
         loss_kl = self.kl_coeff * self._reduce(kl, tensordict)
@@ -90,6 +97,7 @@ class ELBOLoss(CVAELossBase):
             kl=kl.detach().mean(),
             nll=nll.detach().mean(),
             elbo=-(nll + kl).detach().mean(),
+            mse=(dec_loc.detach() - td.get(TARGET_KEY)).pow(2).mean(),
             posterior_scale=post_scale.detach().mean(),
             prior_scale=td.get(PRIOR_SCALE).detach().mean(),
         )

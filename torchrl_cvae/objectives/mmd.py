@@ -11,6 +11,7 @@ from tensordict import TensorDict, TensorDictBase
 from tensordict.nn import dispatch
 from tensordict.utils import NestedKey
 
+from torchrl_cvae._utils import MissingKeyError
 from torchrl_cvae.modules.cvae import CVAE, POSTERIOR_LOC, POSTERIOR_SCALE, PRIOR_LOC, PRIOR_SCALE
 from torchrl_cvae.objectives._cvae_loss import CVAELossBase
 from torchrl_cvae.objectives.functional import DEFAULT_MMD_BANDWIDTHS, mmd_rbf
@@ -111,7 +112,7 @@ class MMDLoss(CVAELossBase):
         cvae, keys = self.cvae, self.tensor_keys
         for key in (keys.real, keys.model):
             if key not in tensordict.keys(include_nested=True):
-                raise KeyError(f"MMDLoss: missing sub-tensordict {key!r} (expected 'real' and 'model').")
+                raise MissingKeyError(f"MMDLoss: missing sub-tensordict {key!r} (expected 'real' and 'model').")
         real = cvae.condition(self._inputs(tensordict.get(keys.real)))
         with torch.set_grad_enabled(self.update == "prior_and_encoder" and torch.is_grad_enabled()):
             real = cvae.encoder(cvae.target(real))

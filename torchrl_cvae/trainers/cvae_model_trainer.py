@@ -28,9 +28,13 @@ class CVAEModelTrainer:
     3. prior distillation (eq. 8), prior only;
     4. NLL fine-tuning (eq. 9) of prior and decoder (``finetune_nll``).
 
-    Each phase stops when its hold-out loss has not improved by more than ``min_improvement``
+    Each phase stops when its hold-out score has not improved by more than ``min_improvement``
     (relative) for ``patience`` epochs, or after ``max_epochs``, and keeps the best hold-out weights
-    (MBPO's rule). :meth:`adapt` is step 5, MMD adaptation (eq. 10), for after model rollouts exist.
+    (MBPO's rule). The score is the decoder-mean MSE of the standardised targets, as in MBPO
+    (``early_stopping_metric="mse"``), or the phase's own loss (``"loss"``: −ELBO, env NLL); the
+    distillation phase always scores the prior KL. The NLL score mostly tracks the easy, near-
+    deterministic state dimensions and stops before the reward is learnt; the MSE weighs every
+    standardised dimension alike. :meth:`adapt` is step 5, MMD adaptation (eq. 10), for after model rollouts exist.
     Weights and optimiser states persist between rounds; nothing is reset.
 
     Args:
@@ -47,6 +51,7 @@ class CVAEModelTrainer:
         kl_coeff, num_samples, bound_coeff: passed to the losses.
         mmd_lr / mmd_betas: Adam of the adaptation steps. Default: ``1e-4`` / ``(0.5, 0.999)`` (AMPO).
         mmd_coeff, mmd_bandwidths, mmd_feature, mmd_update: passed to :class:`~torchrl_cvae.objectives.MMDLoss`.
+        early_stopping_metric: ``"mse"`` (default) or ``"loss"``, see above.
         progress: show a tqdm bar per phase. Default: ``False``.
 
     Examples:
@@ -56,8 +61,8 @@ class CVAEModelTrainer:
         >>> data = TensorDict(observation=s, action=a, next=TensorDict(
         ...     observation=s + 0.1 * a, reward=s[:, :1], batch_size=[300]), batch_size=[300])
         >>> metrics = CVAEModelTrainer(cvae, max_epochs=3).train(data)
-        >>> sorted(metrics)[:4]
-        ['distill_epochs', 'elbo_epochs', 'holdout_elbo', 'holdout_env_nll']
+        >>> [k for k in metrics if k.endswith("epochs")]
+        ['elbo_epochs', 'distill_epochs', 'nll_epochs']
     """
 
     def __init__(
@@ -83,8 +88,13 @@ class CVAEModelTrainer:
         mmd_bandwidths: tuple[float, ...] = DEFAULT_MMD_BANDWIDTHS,
         mmd_feature: str = "mean",
         mmd_update: str = "prior",
+        early_stopping_metric: str = "mse",
         progress: bool = False,
     ) -> None:
+        if early_stopping_metric not in ("mse", "loss"):
+            raise ValueError(
+                f"early_stopping_metric must be 'mse' or 'loss', got {early_stopping_metric!r}."
+            )
         if not 0.0 < holdout_ratio < 1.0:
             raise ValueError(f"holdout_ratio must be in (0, 1), got {holdout_ratio}.")
         for name, value in dict(batch_size=batch_size, max_holdout=max_holdout,
@@ -95,6 +105,7 @@ class CVAEModelTrainer:
         self.batch_size, self.holdout_ratio, self.max_holdout = batch_size, holdout_ratio, max_holdout
         self.max_epochs, self.patience, self.min_improvement = max_epochs, patience, min_improvement
         self.distill, self.finetune_nll, self.progress = distill, finetune_nll, progress
+        self.early_stopping_metric = early_stopping_metric
 
         self.elbo_loss = ELBOLoss(cvae, kl_coeff=kl_coeff, num_samples=num_samples,
                                   bound_coeff=bound_coeff)
@@ -126,19 +137,22 @@ class CVAEModelTrainer:
         holdout, train = data[perm[:n_holdout]], data[perm[n_holdout:]]
         self.cvae.fit_normalizers(train)
 
+        mse = self.early_stopping_metric == "mse"
         metrics: dict[str, float] = {}
-        metrics["elbo_epochs"] = self._fit(
+        metrics["elbo_epochs"], metrics["elbo_holdout_best"] = self._fit(
             self.elbo_loss, self.elbo_optim, train, holdout,
-            lambda out: out["nll"] + out["kl"], "elbo",
+            (lambda out: out["mse"]) if mse else (lambda out: out["nll"] + out["kl"]), "elbo",
         )
         if self.distill:
-            metrics["distill_epochs"] = self._fit(
+            # The prior-KL after distillation is the paper's Fig. 11(b) curve.
+            metrics["distill_epochs"], metrics["distill_holdout_prior_kl"] = self._fit(
                 self.distill_loss, self.distill_optim, train, holdout,
                 lambda out: out["prior_kl"], "distill",
             )
         if self.finetune_nll:
-            metrics["nll_epochs"] = self._fit(
-                self.nll_loss, self.nll_optim, train, holdout, lambda out: out["nll"], "nll"
+            metrics["nll_epochs"], metrics["nll_holdout_best"] = self._fit(
+                self.nll_loss, self.nll_optim, train, holdout,
+                (lambda out: out["mse"]) if mse else (lambda out: out["nll"]), "nll",
             )
         metrics.update({f"holdout_{k}": v for k, v in self.evaluate(holdout).items()})
         self.rounds += 1
@@ -152,7 +166,9 @@ class CVAEModelTrainer:
 
         ``one_step_mse`` is the environment model's (prior mean → decoder mean) squared error of
         s_{t+1}, averaged over transitions and dimensions; ``zero_change_mse`` is the same for the
-        predictor s_{t+1} = s_t, the baseline a useful model must beat.
+        predictor s_{t+1} = s_t, the baseline a useful model must beat. ``reward_mse`` and
+        ``constant_reward_mse`` (the reward's variance: the best constant predictor) are the same
+        pair for r.
         """
         data = self._check_data(data, "evaluate")
         elbo = self._mean_over(data, self.elbo_loss, "elbo")
@@ -162,11 +178,13 @@ class CVAEModelTrainer:
             pred = self.cvae.step_module(data.select(self.cvae.observation_key, self.cvae.action_key))
         next_obs = data.get(self.cvae.next_observation_key)
         obs = data.get(self.cvae.observation_key)
+        reward = data.get(self.cvae.reward_key)
         return dict(
             elbo=elbo, prior_kl=prior_kl, env_nll=nll,
             one_step_mse=(pred.get(PREDICTED_OBSERVATION) - next_obs).pow(2).mean().item(),
             zero_change_mse=(obs - next_obs).pow(2).mean().item(),
-            reward_mse=(pred.get(PREDICTED_REWARD) - data.get(self.cvae.reward_key)).pow(2).mean().item(),
+            reward_mse=(pred.get(PREDICTED_REWARD) - reward).pow(2).mean().item(),
+            constant_reward_mse=reward.var(unbiased=False).item(),
         )
 
     def adapt(self, real: TensorDictBase, model: TensorDictBase, *, steps: int) -> dict[str, float]:
@@ -216,7 +234,7 @@ class CVAEModelTrainer:
         holdout: TensorDictBase,
         holdout_metric: Callable[[TensorDictBase], torch.Tensor],
         phase: str,
-    ) -> float:
+    ) -> tuple[float, float]:
         best = self._holdout(loss_module, holdout, holdout_metric)
         best_state = copy.deepcopy(self.cvae.state_dict())
         stale, epoch = 0, 0
@@ -240,13 +258,18 @@ class CVAEModelTrainer:
                     break
         bar.close()
         self.cvae.load_state_dict(best_state)
-        return float(epoch)
+        return float(epoch), best
 
     @torch.no_grad()
     def _holdout(self, loss_module, holdout: TensorDictBase, metric) -> float:
-        total = 0.0
-        for chunk in holdout.split(4096):
-            total += metric(loss_module(chunk)).item() * chunk.shape[0]
+        # The losses sample z: evaluate with the same noise every epoch (common random numbers),
+        # so early stopping compares weights, not draws, and the caller's RNG stream is untouched.
+        devices = [holdout.device] if holdout.device is not None and holdout.device.type == "cuda" else []
+        with torch.random.fork_rng(devices=devices):
+            torch.manual_seed(0)
+            total = 0.0
+            for chunk in holdout.split(4096):
+                total += metric(loss_module(chunk)).item() * chunk.shape[0]
         return total / holdout.shape[0]
 
     def _mean_over(self, data: TensorDictBase, loss_module, key: str) -> float:

@@ -1,0 +1,39 @@
+"""Small builders shared by the tests."""
+
+from __future__ import annotations
+
+import torch
+from tensordict import TensorDict
+
+from torchrl_cvae import CVAE
+
+
+def make_tiny_cvae(obs_dim: int = 3, act_dim: int = 2, **kwargs) -> CVAE:
+    cells = dict(encoder_cells=(16, 16), prior_cells=(16, 16), decoder_cells=(16,))
+    cells.update(kwargs)
+    return CVAE(obs_dim, act_dim, **cells)
+
+
+def make_transitions(batch=(8,), obs_dim: int = 3, act_dim: int = 2) -> TensorDict:
+    """Transitions of a fixed linear system s' = s + 0.1 * A a, r = s[0] - |a|² (plus small noise)."""
+    batch = torch.Size(batch)
+    gen = torch.Generator().manual_seed(1)
+    mixing = torch.randn(act_dim, obs_dim, generator=gen)
+    obs = torch.randn(*batch, obs_dim)
+    act = torch.rand(*batch, act_dim) * 2 - 1
+    next_obs = obs + 0.1 * act @ mixing + 0.01 * torch.randn(*batch, obs_dim)
+    reward = obs[..., :1] - act.pow(2).sum(-1, keepdim=True)
+    return TensorDict(
+        observation=obs,
+        action=act,
+        next=TensorDict(observation=next_obs, reward=reward, batch_size=batch),
+        batch_size=batch,
+    )
+
+
+def grads_of(module: torch.nn.Module) -> dict[str, bool]:
+    """name -> whether the parameter received a non-zero gradient."""
+    return {
+        name: p.grad is not None and bool(p.grad.abs().sum() > 0)
+        for name, p in module.named_parameters()
+    }
