@@ -4,7 +4,8 @@ Collects ``--steps`` random-policy transitions from the real env, runs one model
 (method.md §4: normalisers, ELBO, prior distillation, NLL fine-tuning), reports the hold-out
 metrics next to the zero-change predictor, then rolls a random policy out in the learned model.
 
-    python sota_scripts/world_model_demo.py [--steps 5000] [--seed 0] [--out runs/world_model_demo.json]
+    python sota_scripts/world_model_demo.py [--steps 5000] [--seed 0] [--early-stopping-metric mse]
+        [--out runs/world_model_demo.json]
 """
 
 from __future__ import annotations
@@ -28,6 +29,8 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--rollout-horizon", type=int, default=5)
     parser.add_argument("--out", default="runs/world_model_demo.json")
+    parser.add_argument("--early-stopping-metric", choices=["mse", "loss"], default="mse",
+                        help="hold-out score of early stopping (see CVAEModelTrainer)")
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bars")
     args = parser.parse_args()
     if args.steps < 50:
@@ -41,7 +44,8 @@ def main() -> None:
     collect_s = time.perf_counter() - t0
 
     model_env = CVAEWorldModel.from_env(real_env, termination_fn=inverted_pendulum_termination)
-    trainer = CVAEModelTrainer(model_env.cvae, progress=not args.no_progress)
+    trainer = CVAEModelTrainer(model_env.cvae, early_stopping_metric=args.early_stopping_metric,
+                               progress=not args.no_progress)
     metrics = trainer.train(data)
 
     start = data[torch.randint(data.shape[0], (1000,))].select("observation")

@@ -110,6 +110,12 @@ class TestCVAEWorldModel:
         matches = (restarted[:, None, :] == start["observation"][None]).all(-1).any(-1)
         assert matches.all()
 
+    def test_start_states_sliced_from_a_rollout(self):
+        env = make_env()
+        first = env.rollout(3, tensordict=start_states(4))  # dims named [None, "time"]
+        second = env.rollout(2, tensordict=first.select("observation").reshape(-1))
+        assert second.shape == (12, 2)
+
     def test_rollout_extends_a_replay_buffer(self):
         ro = make_env().rollout(3, policy=make_actor(), tensordict=start_states(5))
         rb = TensorDictReplayBuffer(storage=LazyTensorStorage(100))

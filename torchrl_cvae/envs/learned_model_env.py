@@ -81,6 +81,16 @@ class LearnedModelEnv(ModelBasedEnvBase):
         self._obs_dtype = obs_spec.dtype
         self._start_pool: torch.Tensor | None = None
 
+    def rollout(self, max_steps: int, *args, tensordict: TensorDictBase | None = None, **kwargs):
+        """:meth:`EnvBase.rollout`, accepting start states that carry dimension names.
+
+        Start states are often sliced from an earlier rollout, whose batch dims are named
+        ``"time"``; TorchRL would then fail on a duplicate ``"time"`` name, so names are dropped.
+        """
+        if tensordict is not None and any(name is not None for name in tensordict.names):
+            tensordict = tensordict.rename(None)
+        return super().rollout(max_steps, *args, tensordict=tensordict, **kwargs)
+
     # ----------------------------------------------------------------------------------- reset
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
         name = type(self).__name__

@@ -1,0 +1,25 @@
+"""The README's code runs as written."""
+
+import re
+from pathlib import Path
+
+README = Path(__file__).resolve().parents[1] / "README.md"
+
+
+def python_blocks() -> list[str]:
+    return re.findall(r"```python\n(.*?)```", README.read_text(), flags=re.S)
+
+
+def test_readme_has_the_api_example():
+    assert any("CVAEWorldModel" in block for block in python_blocks())
+
+
+def test_readme_python_blocks_run(capsys):
+    for block in python_blocks():
+        exec(compile(block, str(README), "exec"), {"__name__": "__readme__"})
+    assert "torch.Size([256, 5])" in capsys.readouterr().out
+
+
+def test_readme_test_command_is_what_ci_runs():
+    ci = (README.parent / ".ci" / "run").read_text()
+    assert "bash scripts/test.sh" in README.read_text() and "bash scripts/test.sh" in ci
