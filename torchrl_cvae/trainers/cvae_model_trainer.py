@@ -124,6 +124,7 @@ class CVAEModelTrainer:
             adapted += [*cvae.encoder.parameters()]
         self.mmd_optim = torch.optim.Adam(adapted, lr=mmd_lr, betas=mmd_betas)
         self.rounds = 0
+        self.nonfinite_steps = 0  # optimiser steps skipped for a non-finite loss, all rounds
 
     # ------------------------------------------------------------------------------ public API
     def train(self, data: TensorDictBase) -> dict[str, float]:
@@ -205,12 +206,13 @@ class CVAEModelTrainer:
 
     def state_dict(self) -> dict:
         """Optimiser states and the round counter (the CVAE's weights are in ``cvae.state_dict()``)."""
-        return dict(rounds=self.rounds, elbo_optim=self.elbo_optim.state_dict(),
+        return dict(rounds=self.rounds, nonfinite_steps=self.nonfinite_steps, elbo_optim=self.elbo_optim.state_dict(),
                     distill_optim=self.distill_optim.state_dict(),
                     nll_optim=self.nll_optim.state_dict(), mmd_optim=self.mmd_optim.state_dict())
 
     def load_state_dict(self, state: dict) -> None:
         self.rounds = state["rounds"]
+        self.nonfinite_steps = state["nonfinite_steps"]
         for name in ("elbo_optim", "distill_optim", "nll_optim", "mmd_optim"):
             getattr(self, name).load_state_dict(state[name])
 
@@ -243,6 +245,9 @@ class CVAEModelTrainer:
             for index in torch.randperm(train.shape[0], device=train.device).split(self.batch_size):
                 out = loss_module(train[index])
                 loss = sum(v for k, v in out.items() if k.startswith("loss_"))
+                if not torch.isfinite(loss):  # skip the step, keep the weights finite
+                    self.nonfinite_steps += 1
+                    continue
                 optimizer.zero_grad(set_to_none=True)
                 loss.backward()
                 optimizer.step()

@@ -1,0 +1,31 @@
+# CVAE-MBPO (Algorithm 1 of the paper; method.md §4-5, §8). Every value is validated against
+# the schema in sota_scripts/mbpo_config.py before any work starts.
+defaults:
+  - _self_
+  - task: inverted_pendulum   # configs/task/*.yaml
+  - algorithm: cvae_mbpo      # cvae_mbpo | cvae_no_adapt
+  - model: cvae               # the world model and its training round
+  - sac: default              # SAC agent and updates
+  - rollout: default          # branched model rollouts and the model buffer
+  - logger: csv               # csv | wandb
+  - preset: paper             # paper (150-step episodes) | standard | smoke (preset last: it wins)
+
+seed: 0
+device: cpu                   # cpu | cuda | auto
+total_frames: 4000            # real env steps of the run
+frames_per_batch: 10          # env steps collected between two rounds of G updates each
+num_collectors: 1             # >1: multi-process collection (MultiSyncCollector)
+eval_every: 250               # env steps between evaluations (a multiple of frames_per_batch)
+eval_episodes: 5              # complete deterministic episodes per evaluation
+checkpoint_every_epochs: 4    # also at the end; 0 = only at the end
+resume: false                 # continue the run found in run_dir
+run_dir: runs/${task.name}/${algorithm.name}/seed${seed}
+max_consecutive_nonfinite: 100  # non-finite SAC updates in a row before the run stops
+progress: true                # tqdm progress bar (false for sweeps)
+compile: false                # torch.compile the SAC update
+
+hydra:
+  run:
+    dir: ${run_dir}
+  job:
+    chdir: false

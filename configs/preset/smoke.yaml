@@ -1,0 +1,26 @@
+# @package _global_
+# A run of well under a minute on 2 CPU cores: tiny networks, budgets and buffers.
+task:
+  max_episode_steps: 50
+  init_random_frames: 100
+  epoch_length: 100
+  model_train_freq: 100
+  utd_ratio: 1
+total_frames: 400
+frames_per_batch: 10
+eval_every: 100
+eval_episodes: 2
+checkpoint_every_epochs: 1
+progress: false
+model:
+  encoder_cells: [32, 32]
+  prior_cells: [32, 32]
+  decoder_cells: [32]
+  max_epochs: 5
+  mmd:
+    steps: 5
+sac:
+  num_cells: [32, 32]
+  batch_size: 32
+rollout:
+  batch_size: 200

@@ -1,0 +1,176 @@
+"""CVAE-MBPO: Algorithm 1 of the paper with TorchRL components (method.md §4-5, §8).
+
+    python sota_scripts/cvae_mbpo.py                        # InvertedPendulum, 150-step episodes
+    python sota_scripts/cvae_mbpo.py task=hopper seed=1      # any task of configs/task
+    python sota_scripts/cvae_mbpo.py algorithm=cvae_no_adapt # the ablation without MMD
+    python sota_scripts/cvae_mbpo.py preset=smoke            # under a minute on 2 CPU cores
+    python sota_scripts/cvae_mbpo.py resume=true             # continue the run in run_dir
+
+Each evaluation appends a row to <run_dir>/metrics.csv (columns: mbpo_utils.COLUMNS); the
+resolved config is <run_dir>/config.yaml, the checkpoint <run_dir>/checkpoint.pt.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+
+import hydra
+import torch
+from omegaconf import DictConfig, OmegaConf
+from tensordict import TensorDict
+from tqdm.auto import tqdm
+
+from mbpo_config import ConfigError, validate
+from mbpo_utils import (
+    COLUMNS, SAC_METRICS, Cadence, PhaseTimer, check_resume_config, evaluate, make_buffers,
+    make_collector, make_env, make_model_trainer, make_sac, make_wandb_logger, make_world_model,
+    restore_run_state, run_state,
+)
+from torchrl_cvae.data import TRANSITION_KEYS, branched_rollout, rollout_length, sample_mixed
+from torchrl_cvae.record import MetricsCSV
+from torchrl_cvae.utils import load_checkpoint, save_checkpoint
+
+
+def train(cfg: DictConfig) -> str:
+    # ---------------------------------------------------------------------------- setup
+    device = torch.device("cuda" if cfg.device == "auto" and torch.cuda.is_available()
+                          else "cpu" if cfg.device == "auto" else cfg.device)
+    run_dir = cfg.run_dir
+    os.makedirs(run_dir, exist_ok=True)
+    config_path, ckpt_path = os.path.join(run_dir, "config.yaml"), os.path.join(run_dir, "checkpoint.pt")
+    if cfg.resume:
+        check_resume_config(OmegaConf.load(config_path), cfg)
+    elif os.path.exists(ckpt_path):
+        raise FileExistsError(f"{run_dir} already holds a run; pass resume=true or another run_dir.")
+    OmegaConf.save(cfg, config_path)
+    torch.manual_seed(cfg.seed)
+
+    # ---------------------------------------------------------------------------- build
+    train_env = make_env(cfg, cfg.seed, device)
+    eval_env = make_env(cfg, cfg.seed + 10_000, device)
+    model_env = make_world_model(cfg, train_env, device)
+    model_trainer = make_model_trainer(cfg, model_env)
+    actor, sac = make_sac(cfg, train_env, device)
+    real_rb, model_rb = make_buffers(cfg, device)
+    collector = make_collector(cfg, train_env, actor, device)
+    metrics_csv = MetricsCSV(os.path.join(run_dir, "metrics.csv"), COLUMNS)
+    wandb = make_wandb_logger(cfg, run_dir) if cfg.logger.backend == "wandb" else None
+    cadence, timer = Cadence(cfg), PhaseTimer()
+    counters = dict(env_steps=0, sac_updates=0, model_rounds=0, nonfinite_predictions=0,
+                    wall_time=0.0)
+    if cfg.resume:
+        counters = restore_run_state(load_checkpoint(ckpt_path), model_env=model_env,
+                                     model_trainer=model_trainer, sac=sac, real_rb=real_rb,
+                                     model_rb=model_rb, collector=collector, metrics_csv=metrics_csv)
+    utd, batch_size, real_ratio = cfg.sac.utd_ratio, cfg.sac.batch_size, cfg.sac.real_ratio
+
+    def save() -> None:
+        save_checkpoint(ckpt_path, run_state(
+            counters=counters, model_env=model_env, model_trainer=model_trainer, sac=sac,
+            real_rb=real_rb, model_rb=model_rb, collector=collector, metrics_csv=metrics_csv))
+
+    # ---------------------------------------------------------------------------- loop
+    model_metrics, sac_sums, sac_count, episode_return = {}, {}, 0, float("nan")
+    bar = tqdm(total=cfg.total_frames, initial=counters["env_steps"], disable=not cfg.progress,
+               desc=f"{cfg.algorithm.name}/{cfg.task.name}", unit="step")
+    start_wall, collected = time.perf_counter() - counters["wall_time"], iter(collector)
+    while counters["env_steps"] < cfg.total_frames:
+        # Real env steps -> real buffer (D_env).
+        with timer("env"):
+            batch = next(collected).reshape(-1)
+            real_rb.extend(batch.select(*TRANSITION_KEYS))
+        env_steps = counters["env_steps"] = counters["env_steps"] + batch.numel()
+        done = batch["next", "done"].squeeze(-1)
+        if done.any():
+            episode_return = batch["next", "episode_reward"][done][-1].item()
+        epoch = cadence.epoch(env_steps)
+
+        if cadence.should_train_model(env_steps):
+            # Model-training round (§4 steps 1-4) on all real data.
+            with timer("model_train"):
+                model_metrics = model_trainer.train(real_rb[:])
+            # Branched rollouts of k steps from real start states -> model buffer (D_model).
+            with timer("rollout"):
+                k = rollout_length(epoch, cfg.rollout.schedule)
+                fake = branched_rollout(model_env, actor, real_rb.sample(cfg.rollout.batch_size), k)
+                finite = torch.isfinite(fake["next", "observation"]).all(-1) & torch.isfinite(
+                    fake["next", "reward"]).all(-1)
+                counters["nonfinite_predictions"] += int((~finite).sum())
+                model_rb.extend(fake[finite])
+            model_metrics["rollout_length"] = k
+            counters["model_rounds"] += 1
+            # MMD adaptation (§4 step 5, eq. 10): prior features of simulated (s, a) -> real.
+            stop = cfg.model.mmd.stop_epoch
+            if cfg.algorithm.mmd_adaptation and (stop is None or epoch < stop):
+                with timer("adapt"):
+                    model_metrics.update(model_trainer.adapt(
+                        real_rb[:], model_rb[:].select("observation", "action"),
+                        steps=cfg.model.mmd.steps))
+
+        if cadence.should_update_policy(env_steps):
+            # G SAC updates per env step, each on an exact real_ratio mix of real and model data.
+            with timer("sac"):
+                for _ in range(batch.numel() * utd):
+                    out = sac.update(sample_mixed(real_rb, model_rb, batch_size, real_ratio))
+                    if not out["skipped"]:
+                        for key in SAC_METRICS:
+                            sac_sums[key] = sac_sums.get(key, 0.0) + out[key]
+                        sac_count += 1
+                    elif sac.consecutive_skips >= cfg.max_consecutive_nonfinite:
+                        raise FloatingPointError(
+                            f"{sac.consecutive_skips} SAC updates in a row had non-finite losses "
+                            f"or gradients (max_consecutive_nonfinite={cfg.max_consecutive_nonfinite});"
+                            f" the last checkpoint ({ckpt_path}) holds the last finite state.")
+                counters["sac_updates"] += batch.numel() * utd
+            collector.update_policy_weights_()
+
+        if cadence.should_evaluate(env_steps):
+            with timer("eval"):
+                row = evaluate(eval_env, actor, episodes=cfg.eval_episodes, seed=cfg.seed + 10_000)
+            counters["wall_time"] = time.perf_counter() - start_wall
+            row.update(
+                {"env_steps": env_steps, "epoch": epoch, "train/episode_return": episode_return,
+                 "sac/updates": counters["sac_updates"], "sac/skipped_updates": sac.skipped_updates,
+                 "model/rounds": counters["model_rounds"], "model/buffer_size": len(model_rb),
+                 "model/nonfinite_predictions": counters["nonfinite_predictions"],
+                 "wall_time": counters["wall_time"]},
+                **{f"sac/{k}": float(v) / sac_count for k, v in sac_sums.items()},
+                **{f"model/{k}": v for k, v in model_metrics.items() if f"model/{k}" in COLUMNS},
+                **timer.pop(),
+            )
+            metrics_csv.write(row)
+            if wandb is not None:
+                wandb.log_metrics({k: v for k, v in row.items() if v == v}, step=env_steps)
+            sac_sums, sac_count = {}, 0
+            bar.set_postfix(eval=f"{row['eval/return_mean']:.1f}", epoch=epoch)
+        bar.update(batch.numel())
+        if cadence.should_checkpoint(env_steps):
+            save()
+
+    # ---------------------------------------------------------------------------- teardown
+    counters["wall_time"] = time.perf_counter() - start_wall
+    save()
+    bar.close()
+    collector.shutdown()
+    for env in (train_env, eval_env):
+        if not env.is_closed:
+            env.close()
+    if wandb is not None:
+        wandb.experiment.finish()
+    return run_dir
+
+
+@hydra.main(version_base="1.3", config_path="../configs", config_name="cvae_mbpo")
+def main(cfg: DictConfig) -> None:
+    try:
+        cfg = validate(cfg)
+    except ConfigError as err:
+        sys.exit(f"config error: {err}")
+    run_dir = train(cfg)
+    print(f"results: {os.path.join(run_dir, 'metrics.csv')} (config.yaml, checkpoint.pt beside it)")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,90 @@
+import pytest
+import torch
+from _helpers import make_tiny_cvae
+from tensordict import TensorDict
+from tensordict.nn import TensorDictModule
+from torchrl.data import Bounded, LazyTensorStorage, TensorDictReplayBuffer, Unbounded
+
+from torchrl_cvae import CVAEWorldModel
+from torchrl_cvae.data import (
+    TRANSITION_KEYS,
+    branched_rollout,
+    rollout_length,
+    sample_mixed,
+    split_batch_size,
+)
+
+
+def buffer_of(value: float, n: int = 500) -> TensorDictReplayBuffer:
+    rb = TensorDictReplayBuffer(storage=LazyTensorStorage(n))
+    flag = torch.zeros(n, 1, dtype=torch.bool)
+    rb.extend(TensorDict(
+        observation=torch.full((n, 3), value), action=torch.full((n, 2), value),
+        next=TensorDict(observation=torch.full((n, 3), value), reward=torch.full((n, 1), value),
+                        done=flag, terminated=flag, truncated=flag, batch_size=[n]),
+        batch_size=[n]))
+    return rb
+
+
+class TestSampleMixed:
+    @pytest.mark.parametrize("batch_size, ratio", [(256, 0.05), (256, 0.5), (100, 0.0), (100, 1.0), (7, 0.3)])
+    def test_exact_split(self, batch_size, ratio):
+        batch = sample_mixed(buffer_of(1.0), buffer_of(0.0), batch_size, ratio)
+        n_real = int(round(batch_size * ratio))
+        assert batch.shape == (batch_size,)
+        assert int(batch["observation"][:, 0].sum()) == n_real  # every batch, not on average
+        assert set(batch.keys(True, True)) == set(TRANSITION_KEYS)
+
+    def test_empty_model_buffer_gives_real_only(self):
+        empty = TensorDictReplayBuffer(storage=LazyTensorStorage(10))
+        batch = sample_mixed(buffer_of(1.0), empty, 64, 0.05)
+        assert batch.shape == (64,) and bool((batch["observation"] == 1).all())
+
+    def test_split_batch_size(self):
+        assert split_batch_size(256, 0.05) == (13, 243)
+        with pytest.raises(ValueError, match=r"real_ratio must be in \[0, 1\], got 1.5"):
+            split_batch_size(256, 1.5)
+
+
+def test_rollout_length_schedule():
+    assert [rollout_length(e, [1, 15, 1, 1]) for e in (0, 5, 100)] == [1, 1, 1]
+    assert [rollout_length(e, [20, 150, 1, 15]) for e in (0, 20, 85, 150, 400)] == [1, 1, 8, 15, 15]
+    with pytest.raises(ValueError, match="epoch_a, epoch_b, k_a, k_b"):
+        rollout_length(3, [1, 2, 3])
+
+
+class TestBranchedRollout:
+    def make(self, termination_fn=None):
+        env = CVAEWorldModel(make_tiny_cvae(3, 2), observation_spec=Unbounded(shape=(3,)),
+                             action_spec=Bounded(-1.0, 1.0, shape=(2,)), termination_fn=termination_fn)
+        policy = TensorDictModule(lambda o: torch.tanh(o[..., :2]), in_keys=["observation"],
+                                  out_keys=["action"])
+        return env, policy
+
+    def test_shapes_keys_and_flattening(self):
+        env, policy = self.make()
+        start = buffer_of(0.5).sample(40)  # a replay-buffer sample, as in the trainer
+        out = branched_rollout(env, policy, start, horizon=3)
+        assert out.shape == (120,) and out.names == [None]
+        assert set(out.keys(True, True)) == set(TRANSITION_KEYS)
+        assert not out["next", "truncated"].any()
+
+    def test_terminated_branches_restart(self):
+        env, policy = self.make(lambda o, a, n: n[..., :1] > 0.0)
+        out = branched_rollout(env, policy, buffer_of(0.5).sample(64), horizon=4)
+        assert out["next", "terminated"].any()
+        assert torch.equal(out["next", "done"], out["next", "terminated"])
+
+    def test_model_data_never_enter_the_real_buffer(self):
+        env, policy = self.make()
+        real = buffer_of(0.5)
+        before = real[:].clone()
+        model = TensorDictReplayBuffer(storage=LazyTensorStorage(1000))
+        model.extend(branched_rollout(env, policy, real.sample(50), horizon=2))
+        assert len(real) == 500 and (real[:] == before).all()
+        assert len(model) == 100
+
+    def test_bad_horizon(self):
+        env, policy = self.make()
+        with pytest.raises(ValueError, match="horizon must be >= 1"):
+            branched_rollout(env, policy, buffer_of(0.5).sample(4), horizon=0)

@@ -1,0 +1,38 @@
+import pandas as pd
+import pytest
+
+from torchrl_cvae.record import MetricsCSV
+
+
+def test_rows_header_and_pandas(tmp_path):
+    path = tmp_path / "run" / "metrics.csv"
+    log = MetricsCSV(str(path), ["env_steps", "eval/return_mean", "model/kl"])
+    log.write({"env_steps": 250, "eval/return_mean": 12.5})
+    log.write({"env_steps": 500, "eval/return_mean": 140.0, "model/kl": 0.25})
+    frame = pd.read_csv(path)
+    assert list(frame.columns) == ["env_steps", "eval/return_mean", "model/kl"]
+    assert frame["env_steps"].tolist() == [250, 500]
+    assert pd.isna(frame["model/kl"][0]) and frame["model/kl"][1] == 0.25
+
+
+def test_reopen_truncate_and_continue(tmp_path):
+    path = str(tmp_path / "metrics.csv")
+    log = MetricsCSV(path, ["step"])
+    for step in range(5):
+        log.write({"step": step})
+    again = MetricsCSV(path, ["step"])  # a resumed run reopens the file
+    assert again.rows == 5
+    again.truncate(3)
+    again.write({"step": 3})
+    assert pd.read_csv(path)["step"].tolist() == [0, 1, 2, 3]
+
+
+def test_errors(tmp_path):
+    path = str(tmp_path / "metrics.csv")
+    log = MetricsCSV(path, ["a"])
+    with pytest.raises(KeyError, match=r"\['b'\] are not columns"):
+        log.write({"b": 1.0})
+    with pytest.raises(ValueError, match="has columns"):
+        MetricsCSV(path, ["a", "b"])
+    with pytest.raises(ValueError, match="cannot keep 3"):
+        log.truncate(3)

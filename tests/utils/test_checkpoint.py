@@ -1,0 +1,72 @@
+import os
+import random
+
+import numpy as np
+import pytest
+import torch
+from torchrl.envs import DoubleToFloat, GymEnv, StepCounter, TransformedEnv
+
+from torchrl_cvae.envs.gym_state import get_gym_env_state, set_gym_env_state
+from torchrl_cvae.utils import (
+    NonFiniteStateError,
+    get_rng_state,
+    load_checkpoint,
+    save_checkpoint,
+    set_rng_state,
+)
+
+
+def test_atomic_save_and_load(tmp_path):
+    path = str(tmp_path / "ckpt.pt")
+    save_checkpoint(path, {"w": torch.arange(3.0), "n": 4})
+    save_checkpoint(path, {"w": torch.zeros(3), "n": 5})
+    assert load_checkpoint(path)["n"] == 5
+    assert not os.path.exists(path + ".tmp")
+
+
+def test_non_finite_state_is_never_written(tmp_path):
+    path = str(tmp_path / "ckpt.pt")
+    save_checkpoint(path, {"w": torch.ones(2)})
+    with pytest.raises(NonFiniteStateError, match="/model/w"):
+        save_checkpoint(path, {"model": {"w": torch.tensor([1.0, float("nan")])}})
+    assert torch.equal(load_checkpoint(path)["w"], torch.ones(2))  # the previous one survives
+
+
+def test_missing_checkpoint(tmp_path):
+    with pytest.raises(FileNotFoundError, match="resume=true"):
+        load_checkpoint(str(tmp_path / "nothing.pt"))
+
+
+def test_rng_round_trip():
+    state = get_rng_state()
+    a = (random.random(), np.random.rand(), torch.rand(1))
+    set_rng_state(state)
+    b = (random.random(), np.random.rand(), torch.rand(1))
+    assert a[:2] == b[:2] and torch.equal(a[2], b[2])
+
+
+def test_gym_env_state_resumes_mid_episode():
+    def make():
+        env = TransformedEnv(GymEnv("Hopper-v5", max_episode_steps=30), DoubleToFloat())
+        env.append_transform(StepCounter())
+        env.set_seed(3)
+        return env
+
+    torch.manual_seed(0)
+    env = make()
+    td = env.reset()
+    actions = torch.rand(40, 3) * 2 - 1
+    for t in range(10):
+        td = env.step_and_maybe_reset(td.set("action", actions[t]))[1]
+    state, carried = get_gym_env_state(env), td.clone()
+    reference = []
+    for t in range(10, 40):  # crosses the 30-step truncation and a reset
+        out, td = env.step_and_maybe_reset(td.set("action", actions[t]))
+        reference.append(out["next", "observation"])
+    fresh = make()
+    fresh.reset()
+    set_gym_env_state(fresh, state)
+    td = carried
+    for t in range(10, 40):
+        out, td = fresh.step_and_maybe_reset(td.set("action", actions[t]))
+        assert torch.equal(out["next", "observation"], reference[t - 10]), t

@@ -1,0 +1,49 @@
+"""MBPO's branched rollouts: k model steps from real start states, flattened into transitions."""
+
+from __future__ import annotations
+
+import torch
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModuleBase
+from torchrl.envs import EnvBase
+from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+from torchrl_cvae.data.mixed_batch import TRANSITION_KEYS
+
+
+@torch.no_grad()
+def branched_rollout(
+    model_env: EnvBase,
+    policy: TensorDictModuleBase,
+    start: TensorDictBase,
+    horizon: int,
+) -> TensorDictBase:
+    """Roll ``policy`` out ``horizon`` steps in ``model_env`` from ``start`` and flatten.
+
+    ``start`` holds ``observation`` of shape ``[B, obs_dim]`` (e.g. a real-buffer sample). The
+    policy samples (``ExplorationType.RANDOM``), as MBPO does, and terminated branches restart
+    from other start states (see :class:`~torchrl_cvae.envs.LearnedModelEnv`), so all ``B × k``
+    transitions are valid. Returns a ``[B * k]`` tensordict with :data:`TRANSITION_KEYS`.
+
+    Examples:
+        >>> from tensordict import TensorDict
+        >>> from torchrl.data import Unbounded
+        >>> from torchrl_cvae import CVAE, CVAEWorldModel
+        >>> env = CVAEWorldModel(CVAE(3, 1, encoder_cells=(8,), prior_cells=(8,), decoder_cells=(8,)),
+        ...                      observation_spec=Unbounded(shape=(3,)), action_spec=Unbounded(shape=(1,)))
+        >>> from tensordict.nn import TensorDictModule
+        >>> policy = TensorDictModule(lambda obs: obs[..., :1].tanh(), in_keys=["observation"],
+        ...                           out_keys=["action"])
+        >>> out = branched_rollout(env, policy, TensorDict(observation=torch.randn(10, 3),
+        ...                                                batch_size=[10]), horizon=2)
+        >>> out.shape
+        torch.Size([20])
+    """
+    if horizon < 1:
+        raise ValueError(f"horizon must be >= 1, got {horizon}.")
+    with set_exploration_type(ExplorationType.RANDOM):
+        rollout = model_env.rollout(
+            horizon, policy=policy, tensordict=start.select("observation"),
+            break_when_any_done=False,
+        )
+    return rollout.select(*TRANSITION_KEYS).reshape(-1).rename(None)

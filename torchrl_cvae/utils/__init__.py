@@ -1,0 +1,11 @@
+"""Run utilities: atomic checkpoints and random-number state."""
+
+from torchrl_cvae.utils.checkpoint import (
+    NonFiniteStateError,
+    get_rng_state,
+    load_checkpoint,
+    save_checkpoint,
+    set_rng_state,
+)
+
+__all__ = ["NonFiniteStateError", "get_rng_state", "load_checkpoint", "save_checkpoint", "set_rng_state"]
