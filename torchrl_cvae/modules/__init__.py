@@ -3,5 +3,6 @@
 from torchrl_cvae.modules.cvae import CVAE
 from torchrl_cvae.modules.gaussian_mlp import GaussianMLP
 from torchrl_cvae.modules.normalizer import Normalizer
+from torchrl_cvae.modules.sac_networks import make_sac_actor, make_sac_qvalue
 
-__all__ = ["CVAE", "GaussianMLP", "Normalizer"]
+__all__ = ["CVAE", "GaussianMLP", "Normalizer", "make_sac_actor", "make_sac_qvalue"]
