@@ -9,6 +9,8 @@ defaults:
   - rollout: default          # branched model rollouts and the model buffer
   - logger: csv               # csv | wandb
   - preset: paper             # paper (150-step episodes) | standard | smoke (preset last: it wins)
+  - override hydra/job_logging: none     # the run writes its own files in run_dir, after
+  - override hydra/hydra_logging: none   # validation; Hydra writes nothing
 
 seed: 0
 device: cpu                   # cpu | cuda | auto
@@ -25,7 +27,8 @@ progress: true                # tqdm progress bar (false for sweeps)
 compile: false                # torch.compile the SAC update
 
 hydra:
+  output_subdir: null         # the resolved config is saved as <run_dir>/config.yaml instead
   run:
-    dir: ${run_dir}
+    dir: .
   job:
     chdir: false

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 from typing import Any, Optional
 
 from omegaconf import DictConfig, OmegaConf
-from omegaconf.errors import OmegaConfBaseException
+from omegaconf.errors import ConfigKeyError, OmegaConfBaseException
 
 from torchrl_cvae.envs.tasks import TASKS
 from torchrl_cvae.envs.termination import get_termination_fn
@@ -155,8 +155,14 @@ def validate(cfg: DictConfig) -> DictConfig:
         hydra_free = OmegaConf.masked_copy(cfg, [k for k in cfg.keys() if k != "hydra"])
         typed = OmegaConf.merge(OmegaConf.structured(RunConfig), hydra_free)
         OmegaConf.resolve(typed)
+    except ConfigKeyError as err:
+        parent = err.full_key.rpartition(".")[0]
+        schema = OmegaConf.structured(RunConfig)
+        allowed = sorted((OmegaConf.select(schema, parent) if parent else schema).keys())
+        raise ConfigError(f"unknown key {err.full_key!r}; the keys of "
+                          f"{parent or 'the config'} are {allowed}.") from None
     except OmegaConfBaseException as err:
-        raise ConfigError(f"invalid config: {err}") from None
+        raise ConfigError(f"{err.full_key}: {err.msg}") from None
 
     _choice("task.name", typed.task.name, set(TASKS))
     if typed.task.env_id != TASKS[typed.task.name].env_id:
@@ -174,7 +180,7 @@ def validate(cfg: DictConfig) -> DictConfig:
     _choice("logger.mode", typed.logger.mode, {"online", "offline"})
     _choice("model.early_stopping_metric", typed.model.early_stopping_metric, {"mse", "loss"})
     _choice("model.mmd.feature", typed.model.mmd.feature, {"mean", "sample"})
-    _choice("model.mmd.update", typed.model.mmd.update, {"prior", "prior_and_encoder"})
+    _choice("model.mmd.update", typed.model.mmd["update"], {"prior", "prior_and_encoder"})
     for key in ("total_frames", "frames_per_batch", "num_collectors", "eval_every", "eval_episodes",
                 "max_consecutive_nonfinite", "task.max_episode_steps", "task.epoch_length",
                 "task.model_train_freq", "sac.batch_size", "sac.utd_ratio", "model.batch_size",

@@ -77,7 +77,7 @@ def make_model_trainer(cfg: DictConfig, model_env: CVAEWorldModel) -> CVAEModelT
         bound_coeff=m.bound_coeff, early_stopping_metric=m.early_stopping_metric,
         mmd_lr=m.mmd.lr, mmd_betas=(m.mmd.beta1, 0.999), mmd_coeff=m.mmd.coeff,
         mmd_bandwidths=tuple(m.mmd.bandwidths), mmd_feature=m.mmd.feature,
-        mmd_update=m.mmd.update,
+        mmd_update=m.mmd["update"],
     )
 
 
@@ -228,7 +228,7 @@ def run_state(*, counters, model_env, model_trainer, sac, real_rb, model_rb, col
     state = dict(
         counters=dict(counters), cvae=model_env.cvae.state_dict(),
         model_trainer=model_trainer.state_dict(), sac=sac.state_dict(),
-        real_rb=real_rb.state_dict(), model_rb=model_rb.state_dict(), rng=get_rng_state(),
+        real_rb=_buffer_state(real_rb), model_rb=_buffer_state(model_rb), rng=get_rng_state(),
         collector=collector.state_dict(), csv_rows=metrics_csv.rows,
     )
     if isinstance(collector, Collector) and hasattr(collector, "_carrier"):
@@ -237,6 +237,28 @@ def run_state(*, counters, model_env, model_trainer, sac, real_rb, model_rb, col
         state["carrier"] = collector._carrier.clone()
         state["env"] = get_gym_env_state(collector.env)
     return state
+
+
+def _buffer_state(rb: TensorDictReplayBuffer) -> dict:
+    # The filled rows only (a lazily allocated storage holds uninitialised memory beyond them),
+    # in storage order, plus the writer's cursor: extending a fresh buffer of the same capacity
+    # with them and restoring the cursor rebuilds the same layout.
+    data = rb[:].exclude("index").clone() if len(rb) else None
+    return dict(data=data, writer=rb._writer.state_dict(), capacity=rb._storage.max_size)
+
+
+def _load_buffer_state(rb: TensorDictReplayBuffer, state: dict) -> None:
+    if state["data"] is not None:
+        rb.extend(state["data"])
+    if rb._storage.max_size == state["capacity"]:
+        rb._writer.load_state_dict(state["writer"])
+    elif len(rb) < state["writer"]["_write_count"]:
+        # A resized buffer (the real one grows with total_frames) continues after its rows,
+        # which is only the same history if the old buffer had never wrapped around.
+        raise ValueError(
+            f"cannot resume a buffer that wrapped around ({state['writer']['_write_count']} writes "
+            f"into {state['capacity']} rows) with a new capacity of {rb._storage.max_size}."
+        )
 
 
 def restore_run_state(state: dict, *, model_env, model_trainer, sac, real_rb, model_rb,
@@ -248,8 +270,8 @@ def restore_run_state(state: dict, *, model_env, model_trainer, sac, real_rb, mo
     model_env.cvae.load_state_dict(state["cvae"])
     model_trainer.load_state_dict(state["model_trainer"])
     sac.load_state_dict(state["sac"])
-    real_rb.load_state_dict(state["real_rb"])
-    model_rb.load_state_dict(state["model_rb"])
+    _load_buffer_state(real_rb, state["real_rb"])
+    _load_buffer_state(model_rb, state["model_rb"])
     collector.load_state_dict(state["collector"])
     if "carrier" in state:
         collector._carrier = state["carrier"]

@@ -16,7 +16,7 @@ model:
   encoder_cells: [32, 32]
   prior_cells: [32, 32]
   decoder_cells: [32]
-  max_epochs: 5
+  max_epochs: 20
   mmd:
     steps: 5
 sac:

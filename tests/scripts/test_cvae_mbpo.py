@@ -1,0 +1,110 @@
+"""End-to-end runs of sota_scripts/cvae_mbpo.py with the smoke preset."""
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pandas as pd
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+
+ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT / "sota_scripts"))
+
+import cvae_mbpo  # noqa: E402
+from mbpo_config import validate  # noqa: E402
+from mbpo_utils import COLUMNS, TIME_COLUMNS  # noqa: E402
+
+
+def smoke_cfg(run_dir, *overrides):
+    with initialize_config_dir(config_dir=str(ROOT / "configs"), version_base="1.3"):
+        cfg = compose(config_name="cvae_mbpo",
+                      overrides=["preset=smoke", f"run_dir={run_dir}", *overrides])
+    return validate(cfg)
+
+
+def csv_without_times(run_dir):
+    return pd.read_csv(os.path.join(run_dir, "metrics.csv")).drop(columns=list(TIME_COLUMNS))
+
+
+@pytest.mark.slow
+def test_smoke_preset_end_to_end(tmp_path):
+    run_dir = tmp_path / "run"
+    proc = subprocess.run(
+        [sys.executable, "sota_scripts/cvae_mbpo.py", "preset=smoke", f"run_dir={run_dir}"],
+        cwd=ROOT, capture_output=True, text=True, timeout=600,
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert f"results: {run_dir}/metrics.csv" in proc.stdout
+    frame = pd.read_csv(run_dir / "metrics.csv")
+    assert list(frame.columns) == list(COLUMNS)
+    assert frame["env_steps"].tolist() == [100, 200, 300, 400]
+    assert frame["eval/return_mean"].notna().all()
+    assert frame["model/holdout_one_step_mse"].iloc[-1] < frame["model/holdout_zero_change_mse"].iloc[-1]
+    assert (frame["model/rounds"] == [1, 2, 3, 4]).all()
+    assert frame["sac/updates"].iloc[-1] == 310  # utd 1, from the batch that reaches step 100
+    assert (run_dir / "checkpoint.pt").exists() and (run_dir / "config.yaml").exists()
+
+
+def test_bad_config_stops_before_any_work(tmp_path):
+    proc = subprocess.run(
+        [sys.executable, "sota_scripts/cvae_mbpo.py", "preset=smoke", "sac.real_ratio=2",
+         f"run_dir={tmp_path / 'run'}"],
+        cwd=ROOT, capture_output=True, text=True, timeout=120,
+    )
+    assert proc.returncode == 1
+    assert "config error: sac.real_ratio=2.0 must be in [0, 1]." in proc.stderr
+    assert not (tmp_path / "run").exists()
+
+
+@pytest.mark.slow
+def test_same_seed_same_csv(tmp_path):
+    for name in ("a", "b"):
+        cvae_mbpo.train(smoke_cfg(tmp_path / name))
+    pd.testing.assert_frame_equal(csv_without_times(tmp_path / "a"), csv_without_times(tmp_path / "b"))
+
+
+@pytest.mark.slow
+def test_resume_equals_uninterrupted(tmp_path):
+    cvae_mbpo.train(smoke_cfg(tmp_path / "full"))                       # 4 epochs
+    cvae_mbpo.train(smoke_cfg(tmp_path / "split", "total_frames=200"))   # 2 epochs, "killed"
+    with pytest.raises(FileExistsError, match="resume=true"):
+        cvae_mbpo.train(smoke_cfg(tmp_path / "split"))
+    cvae_mbpo.train(smoke_cfg(tmp_path / "split", "resume=true"))       # 2 more
+    full, split = csv_without_times(tmp_path / "full"), csv_without_times(tmp_path / "split")
+    assert split["env_steps"].tolist() == [100, 200, 300, 400]           # no duplicated row
+    pd.testing.assert_frame_equal(full, split)
+
+
+def test_resume_with_another_config_is_refused(tmp_path):
+    cvae_mbpo.train(smoke_cfg(tmp_path / "run", "total_frames=100"))
+    with pytest.raises(ValueError, match=r"differs from the saved run's in \['sac'\]"):
+        cvae_mbpo.train(smoke_cfg(tmp_path / "run", "resume=true", "sac.lr=0.1"))
+
+
+def test_non_finite_updates_stop_the_run(tmp_path, monkeypatch):
+    real_sample = cvae_mbpo.sample_mixed
+
+    def poisoned(*args, **kwargs):
+        batch = real_sample(*args, **kwargs)
+        batch["next", "reward"] = torch.full_like(batch["next", "reward"], float("nan"))
+        return batch
+
+    monkeypatch.setattr(cvae_mbpo, "sample_mixed", poisoned)
+    with pytest.raises(FloatingPointError, match="20 SAC updates in a row had non-finite"):
+        cvae_mbpo.train(smoke_cfg(tmp_path / "run", "max_consecutive_nonfinite=20"))
+    # the checkpoint of the last finite state (epoch 1, before any SAC update) is intact
+    state = torch.load(tmp_path / "run" / "checkpoint.pt", weights_only=False)
+    assert state["counters"]["env_steps"] == 100
+
+
+@pytest.mark.slow
+def test_wandb_offline(tmp_path, monkeypatch):
+    monkeypatch.setenv("WANDB_DIR", str(tmp_path))
+    monkeypatch.setenv("WANDB_CONFIG_DIR", str(tmp_path))
+    monkeypatch.setenv("WANDB_SILENT", "true")
+    cvae_mbpo.train(smoke_cfg(tmp_path / "run", "logger=wandb", "total_frames=200"))
+    assert list((tmp_path / "run").rglob("offline-run-*")), "no offline W&B run was written"
+    assert len(pd.read_csv(tmp_path / "run" / "metrics.csv")) == 2
