@@ -144,7 +144,8 @@ def train(cfg: DictConfig) -> str:
             if wandb is not None:
                 wandb.log_metrics({k: v for k, v in row.items() if v == v}, step=env_steps)
             sac_sums, sac_count = {}, 0
-            bar.set_postfix(eval=f"{row['eval/return_mean']:.1f}", epoch=epoch)
+            bar.set_postfix(eval_return=f"{row['eval/return_mean']:.1f}", epoch=epoch,
+                            **{f"t_{k[5:]}": f"{row[k]:.1f}s" for k in row if k.startswith("time/")})
         bar.update(batch.numel())
         if cadence.should_checkpoint(env_steps):
             save()

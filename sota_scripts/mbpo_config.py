@@ -121,7 +121,7 @@ class RunConfig:
     logger: LoggerConfig = field(default_factory=LoggerConfig)
     seed: int = 0
     device: str = "cpu"
-    total_frames: int = 4000
+    total_frames: int = 7500
     frames_per_batch: int = 10
     num_collectors: int = 1
     eval_every: int = 250

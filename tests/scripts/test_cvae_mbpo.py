@@ -33,11 +33,13 @@ def csv_without_times(run_dir):
 def test_smoke_preset_end_to_end(tmp_path):
     run_dir = tmp_path / "run"
     proc = subprocess.run(
-        [sys.executable, "sota_scripts/cvae_mbpo.py", "preset=smoke", f"run_dir={run_dir}"],
+        [sys.executable, "sota_scripts/cvae_mbpo.py", "preset=smoke", f"run_dir={run_dir}",
+         "progress=true"],
         cwd=ROOT, capture_output=True, text=True, timeout=600,
     )
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert f"results: {run_dir}/metrics.csv" in proc.stdout
+    assert "eval_return=" in proc.stderr and "t_sac=" in proc.stderr  # the progress bar
     frame = pd.read_csv(run_dir / "metrics.csv")
     assert list(frame.columns) == list(COLUMNS)
     assert frame["env_steps"].tolist() == [100, 200, 300, 400]
