@@ -110,3 +110,17 @@ def test_wandb_offline(tmp_path, monkeypatch):
     cvae_mbpo.train(smoke_cfg(tmp_path / "run", "logger=wandb", "total_frames=200"))
     assert list((tmp_path / "run").rglob("offline-run-*")), "no offline W&B run was written"
     assert len(pd.read_csv(tmp_path / "run" / "metrics.csv")) == 2
+
+
+@pytest.mark.slow
+def test_multi_process_collection(tmp_path):
+    run_dir = tmp_path / "run"
+    proc = subprocess.run(
+        [sys.executable, "sota_scripts/cvae_mbpo.py", "preset=smoke", "num_collectors=2",
+         "total_frames=200", f"run_dir={run_dir}"],
+        cwd=ROOT, capture_output=True, text=True, timeout=600,
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    frame = pd.read_csv(run_dir / "metrics.csv")
+    assert frame["env_steps"].tolist() == [100, 200]
+    assert frame["sac/updates"].iloc[-1] == 110
