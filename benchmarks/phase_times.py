@@ -1,6 +1,6 @@
 """Seconds per real env step of a finished run, split by phase, from its metrics.csv. Not a test.
 
-    python benchmarks/phase_times.py runs/inverted_pendulum/cvae_mbpo/seed0/metrics.csv
+python benchmarks/phase_times.py runs/inverted_pendulum/cvae_mbpo/seed0/metrics.csv
 """
 
 from __future__ import annotations
@@ -19,12 +19,18 @@ def main() -> None:
     frame = pd.read_csv(args.csv)
     steps = int(frame["env_steps"].iloc[-1])
     wall = float(frame["wall_time"].iloc[-1])
-    print(f"{args.csv}: {steps} env steps, {wall:.1f} s wall time, {wall / steps * 1000:.1f} ms per env step")
+    print(
+        f"{args.csv}: {steps} env steps, {wall:.1f} s wall time, {wall / steps * 1000:.1f} ms per env step"
+    )
     for phase in PHASES:
         seconds = float(frame[f"time/{phase}"].sum())
-        print(f"  {phase:12s} {seconds:8.1f} s  {seconds / steps * 1000:7.2f} ms/step  {seconds / wall:6.1%}")
+        print(
+            f"  {phase:12s} {seconds:8.1f} s  {seconds / steps * 1000:7.2f} ms/step  {seconds / wall:6.1%}"
+        )
     other = wall - sum(float(frame[f"time/{p}"].sum()) for p in PHASES)
-    print(f"  {'other':12s} {other:8.1f} s  {other / steps * 1000:7.2f} ms/step  {other / wall:6.1%}")
+    print(
+        f"  {'other':12s} {other:8.1f} s  {other / steps * 1000:7.2f} ms/step  {other / wall:6.1%}"
+    )
 
 
 if __name__ == "__main__":

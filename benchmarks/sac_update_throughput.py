@@ -57,9 +57,18 @@ class HandWrittenSAC:
     same seed the two give the same numbers.
     """
 
-    def __init__(self, policy: nn.Module, q1: nn.Module, q2: nn.Module, *, log_alpha: float = 0.0,
-                 target_entropy: float = -float(ACT), gamma: float = 0.99, tau: float = 0.005,
-                 lr: float = 3e-4) -> None:
+    def __init__(
+        self,
+        policy: nn.Module,
+        q1: nn.Module,
+        q2: nn.Module,
+        *,
+        log_alpha: float = 0.0,
+        target_entropy: float = -float(ACT),
+        gamma: float = 0.99,
+        tau: float = 0.005,
+        lr: float = 3e-4,
+    ) -> None:
         self.policy, self.critics = policy, nn.ModuleList([q1, q2])
         self.targets = copy.deepcopy(self.critics).requires_grad_(False)
         self.log_alpha = torch.tensor(float(log_alpha), requires_grad=True)
@@ -72,7 +81,9 @@ class HandWrittenSAC:
         loc, raw_scale = self.policy(obs).chunk(2, -1)
         scale = (F.softplus(raw_scale + _SOFTPLUS_BIAS) + _SCALE_MIN).clamp_min(_SCALE_LB)
         pre_tanh = loc + scale * torch.randn_like(loc)
-        normal_lp = -0.5 * ((pre_tanh - loc) / scale) ** 2 - scale.log() - 0.5 * math.log(2 * math.pi)
+        normal_lp = (
+            -0.5 * ((pre_tanh - loc) / scale) ** 2 - scale.log() - 0.5 * math.log(2 * math.pi)
+        )
         log_det = 2.0 * (math.log(2.0) - pre_tanh - F.softplus(-2.0 * pre_tanh))  # log|d tanh|
         return torch.tanh(pre_tanh), (normal_lp - log_det).sum(-1)
 
@@ -91,10 +102,14 @@ class HandWrittenSAC:
         loss_q = sum(F.mse_loss(q(q_in).squeeze(-1), target) for q in self.critics)
         new_action, log_prob = self.sample(obs)
         pi_in = torch.cat([obs, new_action], -1)
-        q_pi = torch.min(*[
-            torch.func.functional_call(q, {k: v.detach() for k, v in q.named_parameters()}, (pi_in,))
-            for q in self.critics
-        ]).squeeze(-1)
+        q_pi = torch.min(
+            *[
+                torch.func.functional_call(
+                    q, {k: v.detach() for k, v in q.named_parameters()}, (pi_in,)
+                )
+                for q in self.critics
+            ]
+        ).squeeze(-1)
         loss_actor = (alpha * log_prob - q_pi).mean()
         loss_alpha = -(self.log_alpha * (log_prob.detach() + self.target_entropy)).mean()
         for optim in (self.actor_optim, self.critic_optim, self.alpha_optim):
@@ -105,8 +120,12 @@ class HandWrittenSAC:
         with torch.no_grad():
             for target_p, p in zip(self.targets.parameters(), self.critics.parameters()):
                 target_p.lerp_(p, self.tau)
-        return {"loss_actor": loss_actor.detach(), "loss_qvalue": loss_q.detach(),
-                "loss_alpha": loss_alpha.detach(), "alpha": alpha}
+        return {
+            "loss_actor": loss_actor.detach(),
+            "loss_qvalue": loss_q.detach(),
+            "loss_alpha": loss_alpha.detach(),
+            "alpha": alpha,
+        }
 
 
 def _with_params(module: nn.Module, params: TensorDict) -> nn.Module:
@@ -118,17 +137,28 @@ def _with_params(module: nn.Module, params: TensorDict) -> nn.Module:
     return module
 
 
-def hand_written_from(updater: SACUpdater, *, gamma: float = 0.99, tau: float = 0.005,
-                      lr: float = 3e-4) -> HandWrittenSAC:
+def hand_written_from(
+    updater: SACUpdater, *, gamma: float = 0.99, tau: float = 0.005, lr: float = 3e-4
+) -> HandWrittenSAC:
     """A :class:`HandWrittenSAC` with exactly the parameters of ``updater`` (online and target)."""
     loss = updater.loss_module
     actor = _with_params(loss.get_stateful_net("actor_network"), loss.actor_network_params)
     policy = actor.module[0].module[0]  # the MLP in front of NormalParamExtractor
     template = loss.get_stateful_net("qvalue_network")
     q1, q2 = (_with_params(template, loss.qvalue_network_params[i]).module for i in range(2))
-    hand = HandWrittenSAC(policy, q1, q2, log_alpha=loss.log_alpha.item(), gamma=gamma, tau=tau,
-                          lr=lr, target_entropy=loss.target_entropy.item())
-    targets = [_with_params(template, loss.target_qvalue_network_params[i]).module for i in range(2)]
+    hand = HandWrittenSAC(
+        policy,
+        q1,
+        q2,
+        log_alpha=loss.log_alpha.item(),
+        gamma=gamma,
+        tau=tau,
+        lr=lr,
+        target_entropy=loss.target_entropy.item(),
+    )
+    targets = [
+        _with_params(template, loss.target_qvalue_network_params[i]).module for i in range(2)
+    ]
     hand.targets = nn.ModuleList(targets).requires_grad_(False)
     return hand
 
@@ -136,13 +166,21 @@ def hand_written_from(updater: SACUpdater, *, gamma: float = 0.99, tau: float = 
 def stock_loop(seed: int) -> Callable[[TensorDict], object]:
     torch.manual_seed(seed)
     spec = Bounded(-1.0, 1.0, shape=(ACT,))
-    loss = SACLoss(make_sac_actor(OBS, spec), make_sac_qvalue(OBS, ACT), num_qvalue_nets=2,
-                   loss_function="l2", delay_qvalue=True, action_spec=spec)
+    loss = SACLoss(
+        make_sac_actor(OBS, spec),
+        make_sac_qvalue(OBS, ACT),
+        num_qvalue_nets=2,
+        loss_function="l2",
+        delay_qvalue=True,
+        action_spec=spec,
+    )
     loss.make_value_estimator(ValueEstimators.TD0, gamma=0.99)
     target_updater = SoftUpdate(loss, tau=0.005)
-    optims = [torch.optim.Adam(loss.actor_network_params.flatten_keys().values(), lr=3e-4),
-              torch.optim.Adam(loss.qvalue_network_params.flatten_keys().values(), lr=3e-4),
-              torch.optim.Adam([loss.log_alpha], lr=3e-4)]
+    optims = [
+        torch.optim.Adam(loss.actor_network_params.flatten_keys().values(), lr=3e-4),
+        torch.optim.Adam(loss.qvalue_network_params.flatten_keys().values(), lr=3e-4),
+        torch.optim.Adam([loss.log_alpha], lr=3e-4),
+    ]
 
     def update(batch: TensorDict) -> TensorDict:
         out = loss(batch)
@@ -159,25 +197,39 @@ def stock_loop(seed: int) -> Callable[[TensorDict], object]:
 def make_updater(seed: int, compile: bool | dict) -> SACUpdater:
     torch.manual_seed(seed)
     spec = Bounded(-1.0, 1.0, shape=(ACT,))
-    return SACUpdater(make_sac_actor(OBS, spec, num_cells=CELLS), make_sac_qvalue(OBS, ACT, num_cells=CELLS),
-                      action_spec=spec, compile=compile)
+    return SACUpdater(
+        make_sac_actor(OBS, spec, num_cells=CELLS),
+        make_sac_qvalue(OBS, ACT, num_cells=CELLS),
+        action_spec=spec,
+        compile=compile,
+    )
 
 
 def random_batches(n: int, batch_size: int) -> list[TensorDict]:
     def one() -> TensorDict:
         flags = torch.rand(batch_size, 1) < 0.05
         return TensorDict(
-            observation=torch.randn(batch_size, OBS), action=torch.rand(batch_size, ACT) * 2 - 1,
-            next=TensorDict(observation=torch.randn(batch_size, OBS), reward=torch.randn(batch_size, 1),
-                            done=flags, terminated=flags.clone(), batch_size=[batch_size]),
-            batch_size=[batch_size])
+            observation=torch.randn(batch_size, OBS),
+            action=torch.rand(batch_size, ACT) * 2 - 1,
+            next=TensorDict(
+                observation=torch.randn(batch_size, OBS),
+                reward=torch.randn(batch_size, 1),
+                done=flags,
+                terminated=flags.clone(),
+                batch_size=[batch_size],
+            ),
+            batch_size=[batch_size],
+        )
+
     return [one() for _ in range(n)]
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default="benchmarks/results/sac_update_throughput.json")
-    parser.add_argument("--threads", type=int, default=None, help="torch threads (default: torch's)")
+    parser.add_argument(
+        "--threads", type=int, default=None, help="torch threads (default: torch's)"
+    )
     parser.add_argument("--batch-size", type=int, default=256)
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--steps", type=int, default=50, help="updates per timed repeat")
@@ -187,7 +239,10 @@ def main() -> None:
         torch.set_num_threads(args.threads)
     batches = random_batches(8, args.batch_size)
 
-    variants: dict[str, Callable] = {"stock": stock_loop(0), "updater": make_updater(0, False).update}
+    variants: dict[str, Callable] = {
+        "stock": stock_loop(0),
+        "updater": make_updater(0, False).update,
+    }
     compile_info: dict[str, dict] = {}
     for name, option in (("updater_compile", True), ("updater_aot", {"backend": "aot_eager"})):
         start = time.perf_counter()
@@ -198,8 +253,11 @@ def main() -> None:
             variants[name] = fn
             compile_info[name] = {"ok": True, "compile_s": round(time.perf_counter() - start, 2)}
         except Exception as err:  # report, don't hide: torch.compile may not work on every CPU
-            compile_info[name] = {"ok": False, "error": f"{type(err).__name__}: {err}",
-                                  "traceback": traceback.format_exc(limit=3)}
+            compile_info[name] = {
+                "ok": False,
+                "error": f"{type(err).__name__}: {err}",
+                "traceback": traceback.format_exc(limit=3),
+            }
     torch.manual_seed(0)
     variants["hand_written"] = hand_written_from(make_updater(0, False)).update
 
@@ -216,13 +274,17 @@ def main() -> None:
 
     reference = statistics.median(rates["hand_written"])
     results = {
-        name: {"updates_per_s": round(statistics.median(r), 1),
-               "ratio_to_hand_written": round(statistics.median(r) / reference, 3),
-               "all_repeats": [round(x, 1) for x in r]}
+        name: {
+            "updates_per_s": round(statistics.median(r), 1),
+            "ratio_to_hand_written": round(statistics.median(r) / reference, 3),
+            "all_repeats": [round(x, 1) for x in r],
+        }
         for name, r in rates.items()
     }
-    print(f"threads={torch.get_num_threads()} batch={args.batch_size} "
-          f"repeats={args.repeats}x{args.steps} updates")
+    print(
+        f"threads={torch.get_num_threads()} batch={args.batch_size} "
+        f"repeats={args.repeats}x{args.steps} updates"
+    )
     print(f"{'variant':<16} {'updates/s':>10} {'ratio':>7}")
     for name, row in results.items():
         print(f"{name:<16} {row['updates_per_s']:>10.1f} {row['ratio_to_hand_written']:>7.3f}")
@@ -231,11 +293,22 @@ def main() -> None:
 
     payload = {
         "benchmark": "sac_update_throughput",
-        "config": {"observation_dim": OBS, "action_dim": ACT, "num_cells": list(CELLS), **vars(args)},
-        "machine": {"platform": platform.platform(), "processor": platform.processor(),
-                    "python": platform.python_version(), "cpu_count": os.cpu_count(),
-                    "torch_threads": torch.get_num_threads(), "torch": torch.__version__,
-                    "torchrl": torchrl.__version__, "tensordict": tensordict.__version__},
+        "config": {
+            "observation_dim": OBS,
+            "action_dim": ACT,
+            "num_cells": list(CELLS),
+            **vars(args),
+        },
+        "machine": {
+            "platform": platform.platform(),
+            "processor": platform.processor(),
+            "python": platform.python_version(),
+            "cpu_count": os.cpu_count(),
+            "torch_threads": torch.get_num_threads(),
+            "torch": torch.__version__,
+            "torchrl": torchrl.__version__,
+            "tensordict": tensordict.__version__,
+        },
         "results": results,
         "compile": compile_info,
     }

@@ -38,7 +38,8 @@ def transitions(n: int) -> TensorDict:
     obs, act = torch.randn(n, OBS), torch.rand(n, ACT) * 2 - 1
     mixing = torch.randn(ACT, OBS)
     return TensorDict(
-        observation=obs, action=act,
+        observation=obs,
+        action=act,
         next=TensorDict(observation=obs + 0.05 * act @ mixing, reward=obs[:, :1], batch_size=[n]),
         batch_size=[n],
     )
@@ -83,10 +84,16 @@ def main() -> None:
         )
 
     policy = TensorDictModule(UniformPolicy(), in_keys=["observation"], out_keys=["action"])
-    start = TensorDict(observation=torch.randn(args.rollout_states, OBS), batch_size=[args.rollout_states])
+    start = TensorDict(
+        observation=torch.randn(args.rollout_states, OBS), batch_size=[args.rollout_states]
+    )
     for validate in (True, False):
-        env = CVAEWorldModel(cvae, observation_spec=Unbounded(shape=(OBS,)),
-                             action_spec=Bounded(-1.0, 1.0, shape=(ACT,)), validate_inputs=validate)
+        env = CVAEWorldModel(
+            cvae,
+            observation_spec=Unbounded(shape=(OBS,)),
+            action_spec=Bounded(-1.0, 1.0, shape=(ACT,)),
+            validate_inputs=validate,
+        )
         with torch.no_grad():
             env.rollout(1, policy=policy, tensordict=start[:1000].clone())  # warm-up
             seconds = []
@@ -101,13 +108,25 @@ def main() -> None:
 
     report = dict(
         benchmark="world_model_throughput",
-        sizes=dict(observation=OBS, action=ACT, latent=cvae.latent_dim, batch_size=256,
-                   transitions=args.transitions, rollout_states=args.rollout_states),
+        sizes=dict(
+            observation=OBS,
+            action=ACT,
+            latent=cvae.latent_dim,
+            batch_size=256,
+            transitions=args.transitions,
+            rollout_states=args.rollout_states,
+        ),
         results=results,
-        machine=dict(platform=platform.platform(), processor=platform.processor(),
-                     cpu_count=os.cpu_count(), torch_threads=torch.get_num_threads(),
-                     python=platform.python_version(), torch=torch.__version__,
-                     torchrl=torchrl.__version__, tensordict=tensordict.__version__),
+        machine=dict(
+            platform=platform.platform(),
+            processor=platform.processor(),
+            cpu_count=os.cpu_count(),
+            torch_threads=torch.get_num_threads(),
+            python=platform.python_version(),
+            torch=torch.__version__,
+            torchrl=torchrl.__version__,
+            tensordict=tensordict.__version__,
+        ),
         command="python benchmarks/world_model_throughput.py",
     )
     os.makedirs(os.path.dirname(args.out) or ".", exist_ok=True)
@@ -116,8 +135,10 @@ def main() -> None:
         json.dump(report, f, indent=2)
     os.replace(tmp, args.out)
     for name, value in results.items():
-        print(f"{name:32s} {value['transitions_per_s']:>12,.0f} transitions/s "
-              f"({value['seconds_median']:.3f} s)")
+        print(
+            f"{name:32s} {value['transitions_per_s']:>12,.0f} transitions/s "
+            f"({value['seconds_median']:.3f} s)"
+        )
     print(f"wrote {args.out}")
 
 

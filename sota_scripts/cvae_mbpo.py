@@ -18,16 +18,27 @@ import time
 
 import hydra
 import torch
-from omegaconf import DictConfig, OmegaConf
-from tensordict import TensorDict
-from tqdm.auto import tqdm
-
 from mbpo_config import ConfigError, validate
 from mbpo_utils import (
-    COLUMNS, SAC_METRICS, Cadence, PhaseTimer, check_resume_config, evaluate, make_buffers,
-    make_collector, make_env, make_model_trainer, make_sac, make_wandb_logger, make_world_model,
-    restore_run_state, run_state,
+    COLUMNS,
+    SAC_METRICS,
+    Cadence,
+    PhaseTimer,
+    check_resume_config,
+    evaluate,
+    make_buffers,
+    make_collector,
+    make_env,
+    make_model_trainer,
+    make_sac,
+    make_wandb_logger,
+    make_world_model,
+    restore_run_state,
+    run_state,
 )
+from omegaconf import DictConfig, OmegaConf
+from tqdm.auto import tqdm
+
 from torchrl_cvae.data import TRANSITION_KEYS, branched_rollout, rollout_length, sample_mixed
 from torchrl_cvae.record import MetricsCSV
 from torchrl_cvae.utils import load_checkpoint, save_checkpoint
@@ -35,15 +46,25 @@ from torchrl_cvae.utils import load_checkpoint, save_checkpoint
 
 def train(cfg: DictConfig) -> str:
     # ---------------------------------------------------------------------------- setup
-    device = torch.device("cuda" if cfg.device == "auto" and torch.cuda.is_available()
-                          else "cpu" if cfg.device == "auto" else cfg.device)
+    device = torch.device(
+        "cuda"
+        if cfg.device == "auto" and torch.cuda.is_available()
+        else "cpu"
+        if cfg.device == "auto"
+        else cfg.device
+    )
     run_dir = cfg.run_dir
     os.makedirs(run_dir, exist_ok=True)
-    config_path, ckpt_path = os.path.join(run_dir, "config.yaml"), os.path.join(run_dir, "checkpoint.pt")
+    config_path, ckpt_path = (
+        os.path.join(run_dir, "config.yaml"),
+        os.path.join(run_dir, "checkpoint.pt"),
+    )
     if cfg.resume:
         check_resume_config(OmegaConf.load(config_path), cfg)
     elif os.path.exists(ckpt_path):
-        raise FileExistsError(f"{run_dir} already holds a run; pass resume=true or another run_dir.")
+        raise FileExistsError(
+            f"{run_dir} already holds a run; pass resume=true or another run_dir."
+        )
     OmegaConf.save(cfg, config_path)
     torch.manual_seed(cfg.seed)
 
@@ -58,23 +79,46 @@ def train(cfg: DictConfig) -> str:
     metrics_csv = MetricsCSV(os.path.join(run_dir, "metrics.csv"), COLUMNS)
     wandb = make_wandb_logger(cfg, run_dir) if cfg.logger.backend == "wandb" else None
     cadence, timer = Cadence(cfg), PhaseTimer()
-    counters = dict(env_steps=0, sac_updates=0, model_rounds=0, nonfinite_predictions=0,
-                    wall_time=0.0)
+    counters = dict(
+        env_steps=0, sac_updates=0, model_rounds=0, nonfinite_predictions=0, wall_time=0.0
+    )
     if cfg.resume:
-        counters = restore_run_state(load_checkpoint(ckpt_path), model_env=model_env,
-                                     model_trainer=model_trainer, sac=sac, real_rb=real_rb,
-                                     model_rb=model_rb, collector=collector, metrics_csv=metrics_csv)
+        counters = restore_run_state(
+            load_checkpoint(ckpt_path),
+            model_env=model_env,
+            model_trainer=model_trainer,
+            sac=sac,
+            real_rb=real_rb,
+            model_rb=model_rb,
+            collector=collector,
+            metrics_csv=metrics_csv,
+        )
     utd, batch_size, real_ratio = cfg.sac.utd_ratio, cfg.sac.batch_size, cfg.sac.real_ratio
 
     def save() -> None:
-        save_checkpoint(ckpt_path, run_state(
-            counters=counters, model_env=model_env, model_trainer=model_trainer, sac=sac,
-            real_rb=real_rb, model_rb=model_rb, collector=collector, metrics_csv=metrics_csv))
+        save_checkpoint(
+            ckpt_path,
+            run_state(
+                counters=counters,
+                model_env=model_env,
+                model_trainer=model_trainer,
+                sac=sac,
+                real_rb=real_rb,
+                model_rb=model_rb,
+                collector=collector,
+                metrics_csv=metrics_csv,
+            ),
+        )
 
     # ---------------------------------------------------------------------------- loop
     model_metrics, sac_sums, sac_count, episode_return = {}, {}, 0, float("nan")
-    bar = tqdm(total=cfg.total_frames, initial=counters["env_steps"], disable=not cfg.progress,
-               desc=f"{cfg.algorithm.name}/{cfg.task.name}", unit="step")
+    bar = tqdm(
+        total=cfg.total_frames,
+        initial=counters["env_steps"],
+        disable=not cfg.progress,
+        desc=f"{cfg.algorithm.name}/{cfg.task.name}",
+        unit="step",
+    )
     start_wall, collected = time.perf_counter() - counters["wall_time"], iter(collector)
     while counters["env_steps"] < cfg.total_frames:
         # Real env steps -> real buffer (D_env).
@@ -96,7 +140,8 @@ def train(cfg: DictConfig) -> str:
                 k = rollout_length(epoch, cfg.rollout.schedule)
                 fake = branched_rollout(model_env, actor, real_rb.sample(cfg.rollout.batch_size), k)
                 finite = torch.isfinite(fake["next", "observation"]).all(-1) & torch.isfinite(
-                    fake["next", "reward"]).all(-1)
+                    fake["next", "reward"]
+                ).all(-1)
                 counters["nonfinite_predictions"] += int((~finite).sum())
                 model_rb.extend(fake[finite])
             model_metrics["rollout_length"] = k
@@ -105,9 +150,13 @@ def train(cfg: DictConfig) -> str:
             stop = cfg.model.mmd.stop_epoch
             if cfg.algorithm.mmd_adaptation and (stop is None or epoch < stop):
                 with timer("adapt"):
-                    model_metrics.update(model_trainer.adapt(
-                        real_rb[:], model_rb[:].select("observation", "action"),
-                        steps=cfg.model.mmd.steps))
+                    model_metrics.update(
+                        model_trainer.adapt(
+                            real_rb[:],
+                            model_rb[:].select("observation", "action"),
+                            steps=cfg.model.mmd.steps,
+                        )
+                    )
 
         if cadence.should_update_policy(env_steps):
             # G SAC updates per env step, each on an exact real_ratio mix of real and model data.
@@ -122,7 +171,8 @@ def train(cfg: DictConfig) -> str:
                         raise FloatingPointError(
                             f"{sac.consecutive_skips} SAC updates in a row had non-finite losses "
                             f"or gradients (max_consecutive_nonfinite={cfg.max_consecutive_nonfinite});"
-                            f" the last checkpoint ({ckpt_path}) holds the last finite state.")
+                            f" the last checkpoint ({ckpt_path}) holds the last finite state."
+                        )
                 counters["sac_updates"] += batch.numel() * utd
             collector.update_policy_weights_()
 
@@ -131,11 +181,17 @@ def train(cfg: DictConfig) -> str:
                 row = evaluate(eval_env, actor, episodes=cfg.eval_episodes, seed=cfg.seed + 10_000)
             counters["wall_time"] = time.perf_counter() - start_wall
             row.update(
-                {"env_steps": env_steps, "epoch": epoch, "train/episode_return": episode_return,
-                 "sac/updates": counters["sac_updates"], "sac/skipped_updates": sac.skipped_updates,
-                 "model/rounds": counters["model_rounds"], "model/buffer_size": len(model_rb),
-                 "model/nonfinite_predictions": counters["nonfinite_predictions"],
-                 "wall_time": counters["wall_time"]},
+                {
+                    "env_steps": env_steps,
+                    "epoch": epoch,
+                    "train/episode_return": episode_return,
+                    "sac/updates": counters["sac_updates"],
+                    "sac/skipped_updates": sac.skipped_updates,
+                    "model/rounds": counters["model_rounds"],
+                    "model/buffer_size": len(model_rb),
+                    "model/nonfinite_predictions": counters["nonfinite_predictions"],
+                    "wall_time": counters["wall_time"],
+                },
                 **{f"sac/{k}": float(v) / sac_count for k, v in sac_sums.items()},
                 **{f"model/{k}": v for k, v in model_metrics.items() if f"model/{k}" in COLUMNS},
                 **timer.pop(),
@@ -144,8 +200,11 @@ def train(cfg: DictConfig) -> str:
             if wandb is not None:
                 wandb.log_metrics({k: v for k, v in row.items() if v == v}, step=env_steps)
             sac_sums, sac_count = {}, 0
-            bar.set_postfix(eval_return=f"{row['eval/return_mean']:.1f}", epoch=epoch,
-                            **{f"t_{k[5:]}": f"{row[k]:.1f}s" for k in row if k.startswith("time/")})
+            bar.set_postfix(
+                eval_return=f"{row['eval/return_mean']:.1f}",
+                epoch=epoch,
+                **{f"t_{k[5:]}": f"{row[k]:.1f}s" for k in row if k.startswith("time/")},
+            )
         bar.update(batch.numel())
         if cadence.should_checkpoint(env_steps):
             save()

@@ -9,7 +9,7 @@ key and what is allowed.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Optional
+from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import ConfigKeyError, OmegaConfBaseException
@@ -30,7 +30,7 @@ class TaskConfig:
     action_dim: int = 1
     default_max_episode_steps: int = 1000
     max_episode_steps: int = 150
-    termination_fn: Optional[str] = None
+    termination_fn: str | None = None
     target_entropy: float = -1.0
     utd_ratio: int = 10
     init_random_frames: int = 500
@@ -54,12 +54,12 @@ class MMDConfig:
     feature: str = "mean"
     update: str = "prior"
     bandwidths: list[float] = field(default_factory=list)
-    stop_epoch: Optional[int] = None
+    stop_epoch: int | None = None
 
 
 @dataclass
 class ModelConfig:
-    latent_dim: Optional[int] = None
+    latent_dim: int | None = None
     encoder_cells: list[int] = field(default_factory=lambda: [200, 200, 200])
     prior_cells: list[int] = field(default_factory=lambda: [200, 200, 200])
     decoder_cells: list[int] = field(default_factory=lambda: [200, 200])
@@ -159,8 +159,9 @@ def validate(cfg: DictConfig) -> DictConfig:
         parent = err.full_key.rpartition(".")[0]
         schema = OmegaConf.structured(RunConfig)
         allowed = sorted((OmegaConf.select(schema, parent) if parent else schema).keys())
-        raise ConfigError(f"unknown key {err.full_key!r}; the keys of "
-                          f"{parent or 'the config'} are {allowed}.") from None
+        raise ConfigError(
+            f"unknown key {err.full_key!r}; the keys of {parent or 'the config'} are {allowed}."
+        ) from None
     except OmegaConfBaseException as err:
         raise ConfigError(f"{err.full_key}: {err.msg}") from None
 
@@ -181,15 +182,37 @@ def validate(cfg: DictConfig) -> DictConfig:
     _choice("model.early_stopping_metric", typed.model.early_stopping_metric, {"mse", "loss"})
     _choice("model.mmd.feature", typed.model.mmd.feature, {"mean", "sample"})
     _choice("model.mmd.update", typed.model.mmd["update"], {"prior", "prior_and_encoder"})
-    for key in ("total_frames", "frames_per_batch", "num_collectors", "eval_every", "eval_episodes",
-                "max_consecutive_nonfinite", "task.max_episode_steps", "task.epoch_length",
-                "task.model_train_freq", "sac.batch_size", "sac.utd_ratio", "model.batch_size",
-                "model.max_epochs", "model.patience", "model.num_samples", "model.max_holdout",
-                "rollout.batch_size", "rollout.retain_epochs"):
+    for key in (
+        "total_frames",
+        "frames_per_batch",
+        "num_collectors",
+        "eval_every",
+        "eval_episodes",
+        "max_consecutive_nonfinite",
+        "task.max_episode_steps",
+        "task.epoch_length",
+        "task.model_train_freq",
+        "sac.batch_size",
+        "sac.utd_ratio",
+        "model.batch_size",
+        "model.max_epochs",
+        "model.patience",
+        "model.num_samples",
+        "model.max_holdout",
+        "rollout.batch_size",
+        "rollout.retain_epochs",
+    ):
         _at_least(key, OmegaConf.select(typed, key), 1)
-    for key in ("checkpoint_every_epochs", "task.init_random_frames", "model.mmd.steps",
-                "model.weight_decay", "model.min_improvement", "model.kl_coeff",
-                "model.bound_coeff", "sac.alpha_init"):
+    for key in (
+        "checkpoint_every_epochs",
+        "task.init_random_frames",
+        "model.mmd.steps",
+        "model.weight_decay",
+        "model.min_improvement",
+        "model.kl_coeff",
+        "model.bound_coeff",
+        "sac.alpha_init",
+    ):
         _at_least(key, OmegaConf.select(typed, key), 0)
     for key in ("sac.lr", "model.lr", "model.mmd.lr", "sac.tau"):
         if not OmegaConf.select(typed, key) > 0:

@@ -45,8 +45,11 @@ def evaluate(env: TransformedEnv, actor, *, episodes: int, seed: int) -> dict[st
             lengths.append(rollout.shape[-1])
     mean = sum(returns) / episodes
     std = math.sqrt(sum((r - mean) ** 2 for r in returns) / episodes)
-    return {"eval/return_mean": mean, "eval/return_std": std,
-            "eval/episode_length": sum(lengths) / episodes}
+    return {
+        "eval/return_mean": mean,
+        "eval/return_std": std,
+        "eval/episode_length": sum(lengths) / episodes,
+    }
 
 
 # ------------------------------------------------------------------------------ world model
@@ -70,13 +73,26 @@ def make_world_model(cfg: DictConfig, env: TransformedEnv, device: torch.device)
 def make_model_trainer(cfg: DictConfig, model_env: CVAEWorldModel) -> CVAEModelTrainer:
     m = cfg.model
     return CVAEModelTrainer(
-        model_env.cvae, lr=m.lr, weight_decay=m.weight_decay, batch_size=m.batch_size,
-        holdout_ratio=m.holdout_ratio, max_holdout=m.max_holdout, max_epochs=m.max_epochs,
-        patience=m.patience, min_improvement=m.min_improvement, distill=m.distill,
-        finetune_nll=m.finetune_nll, kl_coeff=m.kl_coeff, num_samples=m.num_samples,
-        bound_coeff=m.bound_coeff, early_stopping_metric=m.early_stopping_metric,
-        mmd_lr=m.mmd.lr, mmd_betas=(m.mmd.beta1, 0.999), mmd_coeff=m.mmd.coeff,
-        mmd_bandwidths=tuple(m.mmd.bandwidths), mmd_feature=m.mmd.feature,
+        model_env.cvae,
+        lr=m.lr,
+        weight_decay=m.weight_decay,
+        batch_size=m.batch_size,
+        holdout_ratio=m.holdout_ratio,
+        max_holdout=m.max_holdout,
+        max_epochs=m.max_epochs,
+        patience=m.patience,
+        min_improvement=m.min_improvement,
+        distill=m.distill,
+        finetune_nll=m.finetune_nll,
+        kl_coeff=m.kl_coeff,
+        num_samples=m.num_samples,
+        bound_coeff=m.bound_coeff,
+        early_stopping_metric=m.early_stopping_metric,
+        mmd_lr=m.mmd.lr,
+        mmd_betas=(m.mmd.beta1, 0.999),
+        mmd_coeff=m.mmd.coeff,
+        mmd_bandwidths=tuple(m.mmd.bandwidths),
+        mmd_feature=m.mmd.feature,
         mmd_update=m.mmd["update"],
     )
 
@@ -89,12 +105,20 @@ def make_sac(cfg: DictConfig, env: TransformedEnv, device: torch.device):
     obs_dim = env.observation_spec["observation"].shape[-1]
     action_spec = env.action_spec_unbatched.to(device)
     actor = make_sac_actor(obs_dim, action_spec, num_cells=tuple(cfg.sac.num_cells)).to(device)
-    qvalue = make_sac_qvalue(obs_dim, action_spec.shape[-1],
-                             num_cells=tuple(cfg.sac.num_cells)).to(device)
+    qvalue = make_sac_qvalue(obs_dim, action_spec.shape[-1], num_cells=tuple(cfg.sac.num_cells)).to(
+        device
+    )
     updater = SACUpdater(
-        actor, qvalue, action_spec=action_spec, gamma=cfg.sac.gamma, tau=cfg.sac.tau,
-        actor_lr=cfg.sac.lr, critic_lr=cfg.sac.lr, alpha_lr=cfg.sac.lr,
-        alpha_init=cfg.sac.alpha_init, target_entropy=cfg.sac.target_entropy,
+        actor,
+        qvalue,
+        action_spec=action_spec,
+        gamma=cfg.sac.gamma,
+        tau=cfg.sac.tau,
+        actor_lr=cfg.sac.lr,
+        critic_lr=cfg.sac.lr,
+        alpha_lr=cfg.sac.lr,
+        alpha_init=cfg.sac.alpha_init,
+        target_entropy=cfg.sac.target_entropy,
         compile=cfg.compile,
     )
     return actor, updater
@@ -108,7 +132,9 @@ def make_buffers(cfg: DictConfig, device: torch.device):
     rollouts (MBPO's sizing, at the schedule's longest k)."""
     r = cfg.rollout
     rounds_per_epoch = max(r.epoch_length // r.model_train_freq, 1)
-    model_capacity = r.batch_size * max(r.schedule[2], r.schedule[3]) * rounds_per_epoch * r.retain_epochs
+    model_capacity = (
+        r.batch_size * max(r.schedule[2], r.schedule[3]) * rounds_per_epoch * r.retain_epochs
+    )
     real = TensorDictReplayBuffer(storage=LazyTensorStorage(cfg.total_frames, device=device))
     model = TensorDictReplayBuffer(storage=LazyTensorStorage(model_capacity, device=device))
     return real, model
@@ -187,22 +213,44 @@ class PhaseTimer:
 
 PHASES = ("env", "model_train", "rollout", "adapt", "sac", "eval")
 MODEL_METRICS = (
-    "holdout_elbo", "holdout_prior_kl", "distill_holdout_prior_kl", "holdout_env_nll",
-    "holdout_one_step_mse", "holdout_zero_change_mse", "holdout_reward_mse", "elbo_epochs",
-    "distill_epochs", "nll_epochs", "seconds", "mmd_first", "mmd_last",
+    "holdout_elbo",
+    "holdout_prior_kl",
+    "distill_holdout_prior_kl",
+    "holdout_env_nll",
+    "holdout_one_step_mse",
+    "holdout_zero_change_mse",
+    "holdout_reward_mse",
+    "elbo_epochs",
+    "distill_epochs",
+    "nll_epochs",
+    "seconds",
+    "mmd_first",
+    "mmd_last",
 )
 SAC_METRICS = ("loss_actor", "loss_qvalue", "loss_alpha", "alpha", "entropy")
 #: The columns of ``metrics.csv``, one row per evaluation. ``time/*`` and ``wall_time`` are
 #: seconds; every other column is a deterministic function of the seed and the config on CPU.
 COLUMNS = (
-    "env_steps", "epoch", "eval/return_mean", "eval/return_std", "eval/episode_length",
+    "env_steps",
+    "epoch",
+    "eval/return_mean",
+    "eval/return_std",
+    "eval/episode_length",
     "train/episode_return",
-    *(f"sac/{k}" for k in SAC_METRICS), "sac/updates", "sac/skipped_updates",
-    *(f"model/{k}" for k in MODEL_METRICS), "model/rounds", "model/rollout_length",
-    "model/buffer_size", "model/nonfinite_predictions",
-    *(f"time/{p}" for p in PHASES), "wall_time",
+    *(f"sac/{k}" for k in SAC_METRICS),
+    "sac/updates",
+    "sac/skipped_updates",
+    *(f"model/{k}" for k in MODEL_METRICS),
+    "model/rounds",
+    "model/rollout_length",
+    "model/buffer_size",
+    "model/nonfinite_predictions",
+    *(f"time/{p}" for p in PHASES),
+    "wall_time",
 )
-TIME_COLUMNS = tuple(c for c in COLUMNS if c.startswith("time/") or c in ("wall_time", "model/seconds"))
+TIME_COLUMNS = tuple(
+    c for c in COLUMNS if c.startswith("time/") or c in ("wall_time", "model/seconds")
+)
 
 
 def make_wandb_logger(cfg: DictConfig, run_dir: str):
@@ -210,26 +258,37 @@ def make_wandb_logger(cfg: DictConfig, run_dir: str):
     from torchrl.record.loggers import get_logger
 
     return get_logger(
-        "wandb", logger_name=run_dir, experiment_name=f"{cfg.task.name}_{cfg.algorithm.name}_s{cfg.seed}",
-        wandb_kwargs=dict(mode=cfg.logger.mode, project=cfg.logger.project,
-                          config=OmegaConf.to_container(cfg, resolve=True)),
+        "wandb",
+        logger_name=run_dir,
+        experiment_name=f"{cfg.task.name}_{cfg.algorithm.name}_s{cfg.seed}",
+        wandb_kwargs=dict(
+            mode=cfg.logger.mode,
+            project=cfg.logger.project,
+            config=OmegaConf.to_container(cfg, resolve=True),
+        ),
     )
 
 
 # ---------------------------------------------------------------------------- checkpoints
 
 
-def run_state(*, counters, model_env, model_trainer, sac, real_rb, model_rb, collector,
-              metrics_csv) -> dict:
+def run_state(
+    *, counters, model_env, model_trainer, sac, real_rb, model_rb, collector, metrics_csv
+) -> dict:
     """Everything a resumed run needs to continue exactly (single-process collection)."""
     from torchrl_cvae.envs.gym_state import get_gym_env_state
     from torchrl_cvae.utils import get_rng_state
 
     state = dict(
-        counters=dict(counters), cvae=model_env.cvae.state_dict(),
-        model_trainer=model_trainer.state_dict(), sac=sac.state_dict(),
-        real_rb=_buffer_state(real_rb), model_rb=_buffer_state(model_rb), rng=get_rng_state(),
-        collector=collector.state_dict(), csv_rows=metrics_csv.rows,
+        counters=dict(counters),
+        cvae=model_env.cvae.state_dict(),
+        model_trainer=model_trainer.state_dict(),
+        sac=sac.state_dict(),
+        real_rb=_buffer_state(real_rb),
+        model_rb=_buffer_state(model_rb),
+        rng=get_rng_state(),
+        collector=collector.state_dict(),
+        csv_rows=metrics_csv.rows,
     )
     if isinstance(collector, Collector) and hasattr(collector, "_carrier"):
         # The collector's carried step (current observation, step count, episode return) and the
@@ -261,8 +320,9 @@ def _load_buffer_state(rb: TensorDictReplayBuffer, state: dict) -> None:
         )
 
 
-def restore_run_state(state: dict, *, model_env, model_trainer, sac, real_rb, model_rb,
-                      collector, metrics_csv) -> dict:
+def restore_run_state(
+    state: dict, *, model_env, model_trainer, sac, real_rb, model_rb, collector, metrics_csv
+) -> dict:
     """Inverse of :func:`run_state`; returns the counters."""
     from torchrl_cvae.envs.gym_state import set_gym_env_state
     from torchrl_cvae.utils import set_rng_state

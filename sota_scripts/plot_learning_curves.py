@@ -36,24 +36,34 @@ def main() -> None:
         if not paths:
             parser.error(f"no seed*/metrics.csv under {run_dir}")
         frames = {os.path.basename(os.path.dirname(p)): pd.read_csv(p) for p in paths}
-        table = pd.concat({seed: f.set_index("env_steps")["eval/return_mean"] for seed, f in frames.items()},
-                          axis=1).dropna()
+        table = pd.concat(
+            {seed: f.set_index("env_steps")["eval/return_mean"] for seed, f in frames.items()},
+            axis=1,
+        ).dropna()
         mean, low, high = table.mean(1), table.min(1), table.max(1)
         label = os.path.relpath(run_dir)
         ax.plot(mean.index, mean.values, label=f"{label} ({len(frames)} seeds)")
         ax.fill_between(mean.index, low.values, high.values, alpha=0.25)
         entry = dict(
-            seeds=list(frames), env_steps=mean.index.tolist(), mean=mean.round(3).tolist(),
-            min=low.tolist(), max=high.tolist(),
+            seeds=list(frames),
+            env_steps=mean.index.tolist(),
+            mean=mean.round(3).tolist(),
+            min=low.tolist(),
+            max=high.tolist(),
             wall_time_s={s: float(f["wall_time"].iloc[-1]) for s, f in frames.items()},
             final_mean=float(mean.iloc[-1]),
         )
         if args.threshold is not None:
             reached = mean[mean >= args.threshold]
-            entry["first_env_steps_mean_reaches_threshold"] = int(reached.index[0]) if len(reached) else None
+            entry["first_env_steps_mean_reaches_threshold"] = (
+                int(reached.index[0]) if len(reached) else None
+            )
             entry["per_seed_first_env_steps"] = {
-                s: (int(f.loc[f["eval/return_mean"] >= args.threshold, "env_steps"].iloc[0])
-                    if (f["eval/return_mean"] >= args.threshold).any() else None)
+                s: (
+                    int(f.loc[f["eval/return_mean"] >= args.threshold, "env_steps"].iloc[0])
+                    if (f["eval/return_mean"] >= args.threshold).any()
+                    else None
+                )
                 for s, f in frames.items()
             }
         summary[label] = entry
@@ -68,8 +78,15 @@ def main() -> None:
     fig.savefig(args.out, dpi=120)
     with open(os.path.splitext(args.out)[0] + "_summary.json", "w") as f:
         json.dump(summary, f, indent=2)
-    print(json.dumps({k: {kk: v for kk, v in e.items() if kk not in ("env_steps", "mean", "min", "max")}
-                      for k, e in summary.items()}, indent=2))
+    print(
+        json.dumps(
+            {
+                k: {kk: v for kk, v in e.items() if kk not in ("env_steps", "mean", "min", "max")}
+                for k, e in summary.items()
+            },
+            indent=2,
+        )
+    )
     print(f"wrote {args.out}")
 
 

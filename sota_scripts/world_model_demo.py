@@ -24,13 +24,19 @@ from torchrl_cvae.trainers import CVAEModelTrainer
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description="Train the CVAE world model on InvertedPendulum-v5.")
+    parser = argparse.ArgumentParser(
+        description="Train the CVAE world model on InvertedPendulum-v5."
+    )
     parser.add_argument("--steps", type=int, default=5000, help="real random-policy transitions")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--rollout-horizon", type=int, default=5)
     parser.add_argument("--out", default="runs/world_model_demo.json")
-    parser.add_argument("--early-stopping-metric", choices=["mse", "loss"], default="mse",
-                        help="hold-out score of early stopping (see CVAEModelTrainer)")
+    parser.add_argument(
+        "--early-stopping-metric",
+        choices=["mse", "loss"],
+        default="mse",
+        help="hold-out score of early stopping (see CVAEModelTrainer)",
+    )
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bars")
     args = parser.parse_args()
     if args.steps < 50:
@@ -44,13 +50,18 @@ def main() -> None:
     collect_s = time.perf_counter() - t0
 
     model_env = CVAEWorldModel.from_env(real_env, termination_fn=inverted_pendulum_termination)
-    trainer = CVAEModelTrainer(model_env.cvae, early_stopping_metric=args.early_stopping_metric,
-                               progress=not args.no_progress)
+    trainer = CVAEModelTrainer(
+        model_env.cvae,
+        early_stopping_metric=args.early_stopping_metric,
+        progress=not args.no_progress,
+    )
     metrics = trainer.train(data)
 
     start = data[torch.randint(data.shape[0], (1000,))].select("observation")
     with torch.no_grad():  # no policy: uniformly random actions from the action spec
-        rollout = model_env.rollout(args.rollout_horizon, tensordict=start, break_when_any_done=False)
+        rollout = model_env.rollout(
+            args.rollout_horizon, tensordict=start, break_when_any_done=False
+        )
     metrics.update(
         collect_seconds=collect_s,
         model_rollout_terminated_fraction=rollout["next", "terminated"].float().mean().item(),

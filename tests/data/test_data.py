@@ -18,16 +18,28 @@ from torchrl_cvae.data import (
 def buffer_of(value: float, n: int = 500) -> TensorDictReplayBuffer:
     rb = TensorDictReplayBuffer(storage=LazyTensorStorage(n))
     flag = torch.zeros(n, 1, dtype=torch.bool)
-    rb.extend(TensorDict(
-        observation=torch.full((n, 3), value), action=torch.full((n, 2), value),
-        next=TensorDict(observation=torch.full((n, 3), value), reward=torch.full((n, 1), value),
-                        done=flag, terminated=flag, truncated=flag, batch_size=[n]),
-        batch_size=[n]))
+    rb.extend(
+        TensorDict(
+            observation=torch.full((n, 3), value),
+            action=torch.full((n, 2), value),
+            next=TensorDict(
+                observation=torch.full((n, 3), value),
+                reward=torch.full((n, 1), value),
+                done=flag,
+                terminated=flag,
+                truncated=flag,
+                batch_size=[n],
+            ),
+            batch_size=[n],
+        )
+    )
     return rb
 
 
 class TestSampleMixed:
-    @pytest.mark.parametrize("batch_size, ratio", [(256, 0.05), (256, 0.5), (100, 0.0), (100, 1.0), (7, 0.3)])
+    @pytest.mark.parametrize(
+        "batch_size, ratio", [(256, 0.05), (256, 0.5), (100, 0.0), (100, 1.0), (7, 0.3)]
+    )
     def test_exact_split(self, batch_size, ratio):
         batch = sample_mixed(buffer_of(1.0), buffer_of(0.0), batch_size, ratio)
         n_real = int(round(batch_size * ratio))
@@ -55,10 +67,15 @@ def test_rollout_length_schedule():
 
 class TestBranchedRollout:
     def make(self, termination_fn=None):
-        env = CVAEWorldModel(make_tiny_cvae(3, 2), observation_spec=Unbounded(shape=(3,)),
-                             action_spec=Bounded(-1.0, 1.0, shape=(2,)), termination_fn=termination_fn)
-        policy = TensorDictModule(lambda o: torch.tanh(o[..., :2]), in_keys=["observation"],
-                                  out_keys=["action"])
+        env = CVAEWorldModel(
+            make_tiny_cvae(3, 2),
+            observation_spec=Unbounded(shape=(3,)),
+            action_spec=Bounded(-1.0, 1.0, shape=(2,)),
+            termination_fn=termination_fn,
+        )
+        policy = TensorDictModule(
+            lambda o: torch.tanh(o[..., :2]), in_keys=["observation"], out_keys=["action"]
+        )
         return env, policy
 
     def test_shapes_keys_and_flattening(self):

@@ -24,11 +24,13 @@ def make_env(termination_fn=None, **kwargs):
 
 
 def make_actor():
-    net = nn.Sequential(MLP(in_features=OBS, out_features=2 * ACT, num_cells=[16]),
-                        NormalParamExtractor())
+    net = nn.Sequential(
+        MLP(in_features=OBS, out_features=2 * ACT, num_cells=[16]), NormalParamExtractor()
+    )
     return ProbabilisticActor(
         TensorDictModule(net, in_keys=["observation"], out_keys=["loc", "scale"]),
-        in_keys=["loc", "scale"], distribution_class=TanhNormal,
+        in_keys=["loc", "scale"],
+        distribution_class=TanhNormal,
         distribution_kwargs={"low": -torch.ones(ACT), "high": torch.ones(ACT)},
         spec=Bounded(-1.0, 1.0, shape=(ACT,)),
     )
@@ -57,7 +59,9 @@ class TestCVAEWorldModel:
         for key in ["done", "terminated", "truncated"]:
             assert ro["next", key].shape == (*batch, 4, 1) and ro["next", key].dtype == torch.bool
         # s_{t+1} of step t is the observation of step t + 1
-        torch.testing.assert_close(ro["next", "observation"][..., :-1, :], ro["observation"][..., 1:, :])
+        torch.testing.assert_close(
+            ro["next", "observation"][..., :-1, :], ro["observation"][..., 1:, :]
+        )
 
     def test_step_is_prior_decoder_and_delta(self):
         env = make_env()
@@ -103,7 +107,9 @@ class TestCVAEWorldModel:
         assert not ro["next", "truncated"].any()
         cont = ~done[:, :-1]
         # branches that did not terminate continue from their own next state ...
-        torch.testing.assert_close(ro["observation"][:, 1:][cont], ro["next", "observation"][:, :-1][cont])
+        torch.testing.assert_close(
+            ro["observation"][:, 1:][cont], ro["next", "observation"][:, :-1][cont]
+        )
         # ... the others restart from one of the caller's start states
         restarted = ro["observation"][:, 1:][~cont]
         assert restarted.shape[0] > 0
@@ -143,9 +149,12 @@ class TestCVAEWorldModel:
         from torchrl.envs import DoubleToFloat, GymEnv, TransformedEnv
 
         real = TransformedEnv(GymEnv("InvertedPendulum-v5"), DoubleToFloat())
-        env = CVAEWorldModel.from_env(real, latent_dim=3, encoder_cells=(8,), prior_cells=(8,),
-                                      decoder_cells=(8,))
-        assert env.cvae.observation_dim == 4 and env.cvae.action_dim == 1 and env.cvae.latent_dim == 3
+        env = CVAEWorldModel.from_env(
+            real, latent_dim=3, encoder_cells=(8,), prior_cells=(8,), decoder_cells=(8,)
+        )
+        assert (
+            env.cvae.observation_dim == 4 and env.cvae.action_dim == 1 and env.cvae.latent_dim == 3
+        )
         torch.testing.assert_close(env.action_spec.space.high, real.action_spec.space.high)
         start = real.reset().select("observation").expand(3).clone()
         assert env.rollout(2, tensordict=start).shape == (3, 2)
@@ -158,7 +167,9 @@ class TestCVAEWorldModelErrors:
 
     def test_wrong_observation_size(self):
         td = TensorDict(observation=torch.randn(4, OBS + 1), batch_size=[4])
-        with pytest.raises(ValueError, match=r"'observation' must have shape \[\*batch, 3\], got \[4, 4\]"):
+        with pytest.raises(
+            ValueError, match=r"'observation' must have shape \[\*batch, 3\], got \[4, 4\]"
+        ):
             make_env().reset(td)
 
     def test_wrong_observation_dtype(self):
@@ -186,7 +197,9 @@ class TestCVAEWorldModelErrors:
     def test_wrong_action_size(self):
         env = make_env()
         td = env.reset(start_states(4)).set("action", torch.zeros(4, ACT + 1))
-        with pytest.raises(ValueError, match=r"'action' must have shape \[\*batch, 2\], got \[4, 3\]"):
+        with pytest.raises(
+            ValueError, match=r"'action' must have shape \[\*batch, 2\], got \[4, 3\]"
+        ):
             env.step(td)
 
     def test_bad_termination_fn_shape(self):
@@ -197,5 +210,8 @@ class TestCVAEWorldModelErrors:
 
     def test_spec_mismatch(self):
         with pytest.raises(ValueError, match="do not match the CVAE"):
-            CVAEWorldModel(make_tiny_cvae(OBS, ACT), observation_spec=Unbounded(shape=(OBS + 1,)),
-                           action_spec=Unbounded(shape=(ACT,)))
+            CVAEWorldModel(
+                make_tiny_cvae(OBS, ACT),
+                observation_spec=Unbounded(shape=(OBS + 1,)),
+                action_spec=Unbounded(shape=(ACT,)),
+            )

@@ -39,5 +39,7 @@ class TestNormalizer:
         assert torch.equal(a(x), b(x))
 
     def test_bad_shape(self):
-        with pytest.raises(ValueError, match=r"expected data of shape \[\*batch, 3\], got \[10, 2\]"):
+        with pytest.raises(
+            ValueError, match=r"expected data of shape \[\*batch, 3\], got \[10, 2\]"
+        ):
             Normalizer(3).fit(torch.randn(10, 2))

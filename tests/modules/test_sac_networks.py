@@ -45,7 +45,9 @@ class TestMakeSACActor:
         assert not torch.allclose(random_a, random_b)
 
     def test_no_lazy_layers_and_sizes(self):
-        actor = make_sac_actor(7, Bounded(-1.0, 1.0, shape=(2,)), num_cells=(32, 8), activation_class=nn.Tanh)
+        actor = make_sac_actor(
+            7, Bounded(-1.0, 1.0, shape=(2,)), num_cells=(32, 8), activation_class=nn.Tanh
+        )
         linears = [m for m in actor.modules() if isinstance(m, nn.Linear)]
         assert [(m.in_features, m.out_features) for m in linears] == [(7, 32), (32, 8), (8, 4)]
         assert any(isinstance(m, nn.Tanh) for m in actor.modules())

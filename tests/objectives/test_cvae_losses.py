@@ -15,8 +15,10 @@ def mmd_batch(n_real=16, n_model=12):
 
 
 LOSSES = {
-    ELBOLoss: ({"loss_reconstruction", "loss_kl", "loss_bounds"},
-               {"kl", "nll", "elbo", "mse", "posterior_scale", "prior_scale"}),
+    ELBOLoss: (
+        {"loss_reconstruction", "loss_kl", "loss_bounds"},
+        {"kl", "nll", "elbo", "mse", "posterior_scale", "prior_scale"},
+    ),
     PriorDistillationLoss: ({"loss_prior_kl"}, {"prior_kl"}),
     WorldModelNLLLoss: ({"loss_nll", "loss_bounds"}, {"nll", "mse"}),
     MMDLoss: ({"loss_mmd"}, {"mmd"}),
@@ -29,7 +31,10 @@ def batch_for(cls):
 
 def routed(cvae):
     """Which of encoder / prior / decoder received gradient."""
-    return {part: any(grads_of(getattr(cvae, part)).values()) for part in ("encoder", "prior", "decoder")}
+    return {
+        part: any(grads_of(getattr(cvae, part)).values())
+        for part in ("encoder", "prior", "decoder")
+    }
 
 
 @pytest.mark.parametrize("cls", list(LOSSES))
@@ -91,13 +96,18 @@ def test_remapped_nested_keys_are_read():
     cvae = make_tiny_cvae()
     td = make_transitions((8,))
     remapped = TensorDict(
-        obs=TensorDict(state=td["observation"], batch_size=[8]), act=td["action"],
+        obs=TensorDict(state=td["observation"], batch_size=[8]),
+        act=td["action"],
         nxt=TensorDict(state=td["next", "observation"], rew=td["next", "reward"], batch_size=[8]),
         batch_size=[8],
     )
     loss = ELBOLoss(cvae)
-    loss.set_keys(observation=("obs", "state"), action="act", next_observation=("nxt", "state"),
-                  reward=("nxt", "rew"))
+    loss.set_keys(
+        observation=("obs", "state"),
+        action="act",
+        next_observation=("nxt", "state"),
+        reward=("nxt", "rew"),
+    )
     torch.manual_seed(3)
     a = loss(remapped)
     torch.manual_seed(3)
@@ -132,8 +142,12 @@ class TestELBOLoss:
         out = ELBOLoss(cvae, kl_coeff=0.5)(td)
         torch.manual_seed(5)
         full = cvae.prior(cvae(td.clone()))  # training path samples z with the same noise
-        kl = gaussian_kl(full["posterior", "loc"], full["posterior", "scale"],
-                         full["prior", "loc"], full["prior", "scale"])
+        kl = gaussian_kl(
+            full["posterior", "loc"],
+            full["posterior", "scale"],
+            full["prior", "loc"],
+            full["prior", "scale"],
+        )
         nll = gaussian_nll(full["cvae", "target"], full["decoder", "loc"], full["decoder", "scale"])
         torch.testing.assert_close(out["loss_kl"], 0.5 * kl.mean())
         torch.testing.assert_close(out["loss_reconstruction"], nll.mean())
@@ -171,7 +185,9 @@ class TestELBOLoss:
     def test_wrong_shape_error(self):
         td = make_transitions((8,))
         td["action"] = torch.randn(8, 5)
-        with pytest.raises(ValueError, match=r"'action' must have shape \[\*batch, 2\], got \[8, 5\]"):
+        with pytest.raises(
+            ValueError, match=r"'action' must have shape \[\*batch, 2\], got \[8, 5\]"
+        ):
             ELBOLoss(make_tiny_cvae())(td)
 
     def test_non_finite_error(self):
@@ -188,7 +204,10 @@ class TestPriorDistillationLoss:
         post = cvae.encoder(cvae.target(cvae.condition(td.clone())))
         loss = PriorDistillationLoss(cvae)
         # a prior that returns the posterior's parameters exactly
-        cvae.prior.module.forward = lambda cond: (post["posterior", "loc"], post["posterior", "scale"])
+        cvae.prior.module.forward = lambda cond: (
+            post["posterior", "loc"],
+            post["posterior", "scale"],
+        )
         assert loss(td)["prior_kl"].item() == pytest.approx(0.0, abs=1e-6)
 
 

@@ -21,7 +21,9 @@ class TestGaussianKL:
 
     def test_hand_computed(self):
         # KL(N(1, 2²) || N(0, 1)) = 0.5 * (4 + 1 - 1 - log 4)
-        value = gaussian_kl(torch.ones(1, 1), 2 * torch.ones(1, 1), torch.zeros(1, 1), torch.ones(1, 1))
+        value = gaussian_kl(
+            torch.ones(1, 1), 2 * torch.ones(1, 1), torch.zeros(1, 1), torch.ones(1, 1)
+        )
         assert value.item() == pytest.approx(0.5 * (4 + 1 - 1 - math.log(4)))
 
 
@@ -33,7 +35,9 @@ class TestGaussianNLL:
 
     def test_matches_torch_distributions(self):
         x, loc, scale = torch.randn(6, 3), torch.randn(6, 3), torch.rand(6, 3) + 0.1
-        torch.testing.assert_close(gaussian_nll(x, loc, scale), -Normal(loc, scale).log_prob(x).sum(-1))
+        torch.testing.assert_close(
+            gaussian_nll(x, loc, scale), -Normal(loc, scale).log_prob(x).sum(-1)
+        )
 
 
 def naive_mmd(x, y, sigmas, unbiased):
@@ -41,8 +45,11 @@ def naive_mmd(x, y, sigmas, unbiased):
         return sum(math.exp(-float(((a - b) ** 2).sum()) / (2 * s**2)) for s in sigmas)
 
     n, m = len(x), len(y)
-    pairs = (lambda r: itertools.permutations(range(r), 2)) if unbiased else (
-        lambda r: itertools.product(range(r), repeat=2))
+    pairs = (
+        (lambda r: itertools.permutations(range(r), 2))
+        if unbiased
+        else (lambda r: itertools.product(range(r), repeat=2))
+    )
     xx = sum(k(x[i], x[j]) for i, j in pairs(n)) / (n * (n - 1) if unbiased else n * n)
     yy = sum(k(y[i], y[j]) for i, j in pairs(m)) / (m * (m - 1) if unbiased else m * m)
     xy = sum(k(x[i], y[j]) for i in range(n) for j in range(m)) / (n * m)
@@ -56,7 +63,9 @@ class TestMMD:
     def test_equals_naive_double_loop(self, unbiased):
         x, y = torch.randn(7, 3, dtype=torch.float64), torch.randn(5, 3, dtype=torch.float64) + 0.5
         expected = naive_mmd(x, y, self.sigmas, unbiased)
-        assert mmd_rbf(x, y, self.sigmas, unbiased=unbiased).item() == pytest.approx(expected, rel=1e-9)
+        assert mmd_rbf(x, y, self.sigmas, unbiased=unbiased).item() == pytest.approx(
+            expected, rel=1e-9
+        )
 
     def test_zero_for_identical_samples(self):
         x = torch.randn(256, 4)

@@ -20,8 +20,9 @@ from mbpo_utils import COLUMNS, TIME_COLUMNS  # noqa: E402
 
 def smoke_cfg(run_dir, *overrides):
     with initialize_config_dir(config_dir=str(ROOT / "configs"), version_base="1.3"):
-        cfg = compose(config_name="cvae_mbpo",
-                      overrides=["preset=smoke", f"run_dir={run_dir}", *overrides])
+        cfg = compose(
+            config_name="cvae_mbpo", overrides=["preset=smoke", f"run_dir={run_dir}", *overrides]
+        )
     return validate(cfg)
 
 
@@ -33,9 +34,17 @@ def csv_without_times(run_dir):
 def test_smoke_preset_end_to_end(tmp_path):
     run_dir = tmp_path / "run"
     proc = subprocess.run(
-        [sys.executable, "sota_scripts/cvae_mbpo.py", "preset=smoke", f"run_dir={run_dir}",
-         "progress=true"],
-        cwd=ROOT, capture_output=True, text=True, timeout=600,
+        [
+            sys.executable,
+            "sota_scripts/cvae_mbpo.py",
+            "preset=smoke",
+            f"run_dir={run_dir}",
+            "progress=true",
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=600,
     )
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert f"results: {run_dir}/metrics.csv" in proc.stdout
@@ -44,7 +53,10 @@ def test_smoke_preset_end_to_end(tmp_path):
     assert list(frame.columns) == list(COLUMNS)
     assert frame["env_steps"].tolist() == [100, 200, 300, 400]
     assert frame["eval/return_mean"].notna().all()
-    assert frame["model/holdout_one_step_mse"].iloc[-1] < frame["model/holdout_zero_change_mse"].iloc[-1]
+    assert (
+        frame["model/holdout_one_step_mse"].iloc[-1]
+        < frame["model/holdout_zero_change_mse"].iloc[-1]
+    )
     assert (frame["model/rounds"] == [1, 2, 3, 4]).all()
     assert frame["sac/updates"].iloc[-1] == 310  # utd 1, from the batch that reaches step 100
     assert (run_dir / "checkpoint.pt").exists() and (run_dir / "config.yaml").exists()
@@ -52,9 +64,17 @@ def test_smoke_preset_end_to_end(tmp_path):
 
 def test_bad_config_stops_before_any_work(tmp_path):
     proc = subprocess.run(
-        [sys.executable, "sota_scripts/cvae_mbpo.py", "preset=smoke", "sac.real_ratio=2",
-         f"run_dir={tmp_path / 'run'}"],
-        cwd=ROOT, capture_output=True, text=True, timeout=120,
+        [
+            sys.executable,
+            "sota_scripts/cvae_mbpo.py",
+            "preset=smoke",
+            "sac.real_ratio=2",
+            f"run_dir={tmp_path / 'run'}",
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
     )
     assert proc.returncode == 1
     assert "config error: sac.real_ratio=2.0 must be in [0, 1]." in proc.stderr
@@ -65,18 +85,20 @@ def test_bad_config_stops_before_any_work(tmp_path):
 def test_same_seed_same_csv(tmp_path):
     for name in ("a", "b"):
         cvae_mbpo.train(smoke_cfg(tmp_path / name))
-    pd.testing.assert_frame_equal(csv_without_times(tmp_path / "a"), csv_without_times(tmp_path / "b"))
+    pd.testing.assert_frame_equal(
+        csv_without_times(tmp_path / "a"), csv_without_times(tmp_path / "b")
+    )
 
 
 @pytest.mark.slow
 def test_resume_equals_uninterrupted(tmp_path):
-    cvae_mbpo.train(smoke_cfg(tmp_path / "full"))                       # 4 epochs
-    cvae_mbpo.train(smoke_cfg(tmp_path / "split", "total_frames=200"))   # 2 epochs, "killed"
+    cvae_mbpo.train(smoke_cfg(tmp_path / "full"))  # 4 epochs
+    cvae_mbpo.train(smoke_cfg(tmp_path / "split", "total_frames=200"))  # 2 epochs, "killed"
     with pytest.raises(FileExistsError, match="resume=true"):
         cvae_mbpo.train(smoke_cfg(tmp_path / "split"))
-    cvae_mbpo.train(smoke_cfg(tmp_path / "split", "resume=true"))       # 2 more
+    cvae_mbpo.train(smoke_cfg(tmp_path / "split", "resume=true"))  # 2 more
     full, split = csv_without_times(tmp_path / "full"), csv_without_times(tmp_path / "split")
-    assert split["env_steps"].tolist() == [100, 200, 300, 400]           # no duplicated row
+    assert split["env_steps"].tolist() == [100, 200, 300, 400]  # no duplicated row
     pd.testing.assert_frame_equal(full, split)
 
 
@@ -116,9 +138,18 @@ def test_wandb_offline(tmp_path, monkeypatch):
 def test_multi_process_collection(tmp_path):
     run_dir = tmp_path / "run"
     proc = subprocess.run(
-        [sys.executable, "sota_scripts/cvae_mbpo.py", "preset=smoke", "num_collectors=2",
-         "total_frames=200", f"run_dir={run_dir}"],
-        cwd=ROOT, capture_output=True, text=True, timeout=600,
+        [
+            sys.executable,
+            "sota_scripts/cvae_mbpo.py",
+            "preset=smoke",
+            "num_collectors=2",
+            "total_frames=200",
+            f"run_dir={run_dir}",
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=600,
     )
     assert proc.returncode == 0, proc.stderr[-3000:]
     frame = pd.read_csv(run_dir / "metrics.csv")

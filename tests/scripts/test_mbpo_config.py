@@ -33,7 +33,10 @@ def test_every_task_and_preset_validates(task, preset):
 def test_defaults_are_the_papers_inverted_pendulum():
     cfg = validate(composed())
     assert (cfg.task.name, cfg.task.max_episode_steps, cfg.algorithm.name) == (
-        "inverted_pendulum", 150, "cvae_mbpo")
+        "inverted_pendulum",
+        150,
+        "cvae_mbpo",
+    )
     assert cfg.rollout.schedule == [1, 15, 1, 1] and cfg.sac.real_ratio == 0.05
 
 
@@ -44,13 +47,25 @@ def test_ablation_switches_adaptation_off():
 @pytest.mark.parametrize(
     "overrides, message",
     [
-        (["+sac.not_a_key=1"], r"unknown key 'sac.not_a_key'; the keys of sac are \['alpha_init', "),
+        (
+            ["+sac.not_a_key=1"],
+            r"unknown key 'sac.not_a_key'; the keys of sac are \['alpha_init', ",
+        ),
         (["+foo=1"], r"unknown key 'foo'; the keys of the config are \['algorithm', "),
-        (["sac.batch_size=large"], r"sac.batch_size: Value 'large' of type 'str' could not be converted to Integer"),
+        (
+            ["sac.batch_size=large"],
+            r"sac.batch_size: Value 'large' of type 'str' could not be converted to Integer",
+        ),
         (["total_frames=-10"], r"total_frames=-10 must be >= 1"),
         (["sac.real_ratio=1.5"], r"sac.real_ratio=1.5 must be in \[0, 1\]"),
-        (["logger.backend=tensorboard"], r"logger.backend='tensorboard' is not allowed; choose one of \['csv', 'wandb'\]"),
-        (["task.name=walker"], r"task.name='walker' is not allowed; choose one of \['hopper', 'inverted_pendulum'"),
+        (
+            ["logger.backend=tensorboard"],
+            r"logger.backend='tensorboard' is not allowed; choose one of \['csv', 'wandb'\]",
+        ),
+        (
+            ["task.name=walker"],
+            r"task.name='walker' is not allowed; choose one of \['hopper', 'inverted_pendulum'",
+        ),
         (["eval_every=255"], r"eval_every=255 must be a multiple of frames_per_batch=10"),
         (["rollout.schedule=[1,15,0,1]"], r"rollout.schedule"),
         (["model.mmd.update=decoder"], r"model.mmd.update='decoder' is not allowed"),

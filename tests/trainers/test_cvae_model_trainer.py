@@ -10,10 +10,22 @@ from torchrl_cvae import CVAE
 from torchrl_cvae.trainers import CVAEModelTrainer
 
 METRICS = {
-    "elbo_epochs", "distill_epochs", "nll_epochs", "holdout_elbo", "holdout_prior_kl",
-    "holdout_env_nll", "holdout_one_step_mse", "holdout_zero_change_mse", "holdout_reward_mse",
-    "holdout_constant_reward_mse", "elbo_holdout_best", "distill_holdout_prior_kl",
-    "nll_holdout_best", "num_train", "num_holdout", "seconds",
+    "elbo_epochs",
+    "distill_epochs",
+    "nll_epochs",
+    "holdout_elbo",
+    "holdout_prior_kl",
+    "holdout_env_nll",
+    "holdout_one_step_mse",
+    "holdout_zero_change_mse",
+    "holdout_reward_mse",
+    "holdout_constant_reward_mse",
+    "elbo_holdout_best",
+    "distill_holdout_prior_kl",
+    "nll_holdout_best",
+    "num_train",
+    "num_holdout",
+    "seconds",
 }
 
 
@@ -37,8 +49,9 @@ class TestCVAEModelTrainer:
 
     def test_early_stopping_after_patience_epochs_without_improvement(self):
         for metric in ("mse", "loss"):
-            trainer = CVAEModelTrainer(make_tiny_cvae(), max_epochs=50, patience=3,
-                                       early_stopping_metric=metric)
+            trainer = CVAEModelTrainer(
+                make_tiny_cvae(), max_epochs=50, patience=3, early_stopping_metric=metric
+            )
             freeze(trainer)  # nothing can improve
             metrics = trainer.train(make_transitions((300,)))
             assert metrics["elbo_epochs"] == metrics["distill_epochs"] == metrics["nll_epochs"] == 3
@@ -48,7 +61,9 @@ class TestCVAEModelTrainer:
         assert trainer.train(make_transitions((300,)))["elbo_epochs"] == 2
 
     def test_switches(self):
-        trainer = CVAEModelTrainer(make_tiny_cvae(), max_epochs=1, distill=False, finetune_nll=False)
+        trainer = CVAEModelTrainer(
+            make_tiny_cvae(), max_epochs=1, distill=False, finetune_nll=False
+        )
         metrics = trainer.train(make_transitions((100,)))
         assert "distill_epochs" not in metrics and "nll_epochs" not in metrics
 
@@ -99,11 +114,16 @@ class TestCVAEModelTrainer:
         other = CVAEModelTrainer(make_tiny_cvae(), max_epochs=1)
         other.load_state_dict(trainer.state_dict())
         assert other.rounds == 1
-        assert other.elbo_optim.state_dict()["state"].keys() == trainer.elbo_optim.state_dict()["state"].keys()
+        assert (
+            other.elbo_optim.state_dict()["state"].keys()
+            == trainer.elbo_optim.state_dict()["state"].keys()
+        )
 
     def test_bad_input(self):
         trainer = CVAEModelTrainer(make_tiny_cvae(), max_epochs=1)
-        with pytest.raises(KeyError, match=r"CVAEModelTrainer.train: missing key \('next', 'reward'\)"):
+        with pytest.raises(
+            KeyError, match=r"CVAEModelTrainer.train: missing key \('next', 'reward'\)"
+        ):
             trainer.train(make_transitions((100,)).exclude(("next", "reward")))
         with pytest.raises(ValueError, match="at least 10 transitions"):
             trainer.train(make_transitions((5,)))

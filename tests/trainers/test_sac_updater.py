@@ -24,7 +24,9 @@ def make_updater(seed: int = 0, **kwargs) -> SACUpdater:
     torch.manual_seed(seed)
     spec = Bounded(-1.0, 1.0, shape=(ACT,))
     actor = make_sac_actor(OBS, spec, num_cells=(16, 16))
-    return SACUpdater(actor, make_sac_qvalue(OBS, ACT, num_cells=(16, 16)), action_spec=spec, **kwargs)
+    return SACUpdater(
+        actor, make_sac_qvalue(OBS, ACT, num_cells=(16, 16)), action_spec=spec, **kwargs
+    )
 
 
 def make_batch(n: int = 8, seed: int = 1, terminated=None, truncated=None) -> TensorDict:
@@ -48,9 +50,18 @@ def make_batch(n: int = 8, seed: int = 1, terminated=None, truncated=None) -> Te
 
 def snapshot(updater: SACUpdater) -> dict[str, torch.Tensor]:
     loss = updater.loss_module
-    out = {f"actor.{k}": v.detach().clone() for k, v in loss.actor_network_params.flatten_keys(".").items()}
-    out |= {f"q.{k}": v.detach().clone() for k, v in loss.qvalue_network_params.flatten_keys(".").items()}
-    out |= {f"target.{k}": v.detach().clone() for k, v in loss.target_qvalue_network_params.flatten_keys(".").items()}
+    out = {
+        f"actor.{k}": v.detach().clone()
+        for k, v in loss.actor_network_params.flatten_keys(".").items()
+    }
+    out |= {
+        f"q.{k}": v.detach().clone()
+        for k, v in loss.qvalue_network_params.flatten_keys(".").items()
+    }
+    out |= {
+        f"target.{k}": v.detach().clone()
+        for k, v in loss.target_qvalue_network_params.flatten_keys(".").items()
+    }
     out["log_alpha"] = loss.log_alpha.detach().clone()
     return out
 
@@ -67,7 +78,14 @@ class TestSACUpdater:
         before = snapshot(updater)
         metrics = updater.update(make_batch())
         after = snapshot(updater)
-        assert set(metrics.keys()) == {"loss_actor", "loss_qvalue", "loss_alpha", "alpha", "entropy", "skipped"}
+        assert set(metrics.keys()) == {
+            "loss_actor",
+            "loss_qvalue",
+            "loss_alpha",
+            "alpha",
+            "entropy",
+            "skipped",
+        }
         assert all(v.shape == () for v in metrics.values()) and int(metrics["skipped"]) == 0
         for prefix in ("actor.", "q.", "target.", "log_alpha"):
             changed = [not torch.equal(before[k], after[k]) for k in before if k.startswith(prefix)]
@@ -80,7 +98,7 @@ class TestSACUpdater:
         after = snapshot(updater)
         for key in before:
             if key.startswith("target."):
-                online = after["q." + key[len("target."):]]
+                online = after["q." + key[len("target.") :]]
                 expected = before[key] + 0.1 * (online - before[key])
                 torch.testing.assert_close(after[key], expected, rtol=0, atol=1e-7)
 
@@ -137,14 +155,18 @@ class TestSACUpdater:
             results.append(snapshot(updater))
         assert_same(*results)
         other = make_updater(seed=4)
-        assert not torch.equal(snapshot(other)["actor.module.0.module.0.0.weight"],
-                               results[0]["actor.module.0.module.0.0.weight"])
+        assert not torch.equal(
+            snapshot(other)["actor.module.0.module.0.0.weight"],
+            results[0]["actor.module.0.module.0.0.weight"],
+        )
 
     def test_state_dict_round_trip(self):
         source = make_updater(seed=0)
         for i in range(2):
             source.update(make_batch(seed=i))
-        source.update(make_batch(seed=9).apply(lambda x: x * float("nan") if x.is_floating_point() else x))
+        source.update(
+            make_batch(seed=9).apply(lambda x: x * float("nan") if x.is_floating_point() else x)
+        )
         restored = make_updater(seed=5)
         restored.load_state_dict(copy.deepcopy(source.state_dict()))
         assert (restored.skipped_updates, restored.consecutive_skips) == (1, 1)
@@ -178,7 +200,10 @@ class TestSACUpdater:
         loss = updater.loss_module
         torch.testing.assert_close(loss.log_alpha.detach(), hand.log_alpha.detach())
         for i in range(2):
-            ours_q = [loss.qvalue_network_params[i].flatten_keys(".")[f"module.{j}.weight"] for j in (0, 2, 4)]
+            ours_q = [
+                loss.qvalue_network_params[i].flatten_keys(".")[f"module.{j}.weight"]
+                for j in (0, 2, 4)
+            ]
             theirs_q = [hand.critics[i][j].weight for j in (0, 2, 4)]
             for a, b in zip(ours_q, theirs_q):
                 torch.testing.assert_close(a.detach(), b.detach(), rtol=1e-5, atol=1e-6)

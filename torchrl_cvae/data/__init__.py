@@ -4,4 +4,10 @@ from torchrl_cvae.data.branched_rollout import branched_rollout
 from torchrl_cvae.data.mixed_batch import TRANSITION_KEYS, sample_mixed, split_batch_size
 from torchrl_cvae.data.rollout_schedule import rollout_length
 
-__all__ = ["TRANSITION_KEYS", "branched_rollout", "rollout_length", "sample_mixed", "split_batch_size"]
+__all__ = [
+    "TRANSITION_KEYS",
+    "branched_rollout",
+    "rollout_length",
+    "sample_mixed",
+    "split_batch_size",
+]

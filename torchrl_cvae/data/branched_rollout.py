@@ -43,7 +43,9 @@ def branched_rollout(
         raise ValueError(f"horizon must be >= 1, got {horizon}.")
     with set_exploration_type(ExplorationType.RANDOM):
         rollout = model_env.rollout(
-            horizon, policy=policy, tensordict=start.select("observation"),
+            horizon,
+            policy=policy,
+            tensordict=start.select("observation"),
             break_when_any_done=False,
         )
     return rollout.select(*TRANSITION_KEYS).reshape(-1).rename(None)

@@ -55,8 +55,7 @@ def get_gym_env_state(env: EnvBase) -> dict[str, Any]:
         for attr in ("_elapsed_steps", "_has_reset"):
             if attr in vars(wrapper):
                 wrappers[f"{index}.{attr}"] = vars(wrapper)[attr]
-    return dict(physics=physics, wrappers=wrappers,
-                np_random=base.np_random.bit_generator.state)
+    return dict(physics=physics, wrappers=wrappers, np_random=base.np_random.bit_generator.state)
 
 
 def set_gym_env_state(env: EnvBase, state: dict[str, Any]) -> None:

@@ -65,16 +65,24 @@ class LearnedModelEnv(ModelBasedEnvBase):
         self.validate_inputs = validate_inputs
         obs_spec = observation_spec.clone().to(self.device)
         if len(obs_spec.shape) != 1:
-            raise ValueError(f"observation_spec must be 1-D [obs_dim], got shape {list(obs_spec.shape)}.")
+            raise ValueError(
+                f"observation_spec must be 1-D [obs_dim], got shape {list(obs_spec.shape)}."
+            )
         if reward_spec is None:
             reward_spec = Unbounded(shape=(1,), dtype=torch.float32)
         flag = Categorical(2, shape=(1,), dtype=torch.bool)
         self.observation_spec = Composite({observation_key: obs_spec}).expand(batch).clone()
-        self.action_spec = action_spec.clone().to(self.device).expand(*batch, *action_spec.shape).clone()
-        self.reward_spec = reward_spec.clone().to(self.device).expand(*batch, *reward_spec.shape).clone()
+        self.action_spec = (
+            action_spec.clone().to(self.device).expand(*batch, *action_spec.shape).clone()
+        )
+        self.reward_spec = (
+            reward_spec.clone().to(self.device).expand(*batch, *reward_spec.shape).clone()
+        )
         self.done_spec = (
             Composite(done=flag, terminated=flag.clone(), truncated=flag.clone())
-            .to(self.device).expand(batch).clone()
+            .to(self.device)
+            .expand(batch)
+            .clone()
         )
         self.observation_dim = obs_spec.shape[-1]
         self.action_dim = action_spec.shape[-1]
@@ -97,13 +105,21 @@ class LearnedModelEnv(ModelBasedEnvBase):
         has_obs = tensordict is not None and self._observation_key in tensordict.keys()
         if has_obs:
             obs = check_tensor(
-                tensordict, self._observation_key, last_dim=self.observation_dim,
-                dtype=self._obs_dtype, where=f"{name}.reset", batch_shape=tensordict.batch_size,
+                tensordict,
+                self._observation_key,
+                last_dim=self.observation_dim,
+                dtype=self._obs_dtype,
+                where=f"{name}.reset",
+                batch_shape=tensordict.batch_size,
             )
             obs = obs.to(self.device)
             self._start_pool = obs.detach().reshape(-1, self.observation_dim).clone()
             batch = tensordict.batch_size
-        elif tensordict is not None and "_reset" in tensordict.keys() and self._start_pool is not None:
+        elif (
+            tensordict is not None
+            and "_reset" in tensordict.keys()
+            and self._start_pool is not None
+        ):
             # Partial reset inside a rollout: restart the done branches from pooled start states.
             batch = tensordict.batch_size
             index = torch.randint(self._start_pool.shape[0], batch, device=self.device)
@@ -116,9 +132,14 @@ class LearnedModelEnv(ModelBasedEnvBase):
             )
         false = torch.zeros(*batch, 1, dtype=torch.bool, device=self.device)
         return TensorDict(
-            {self._observation_key: obs, "done": false, "terminated": false.clone(),
-             "truncated": false.clone()},
-            batch_size=batch, device=self.device,
+            {
+                self._observation_key: obs,
+                "done": false,
+                "terminated": false.clone(),
+                "truncated": false.clone(),
+            },
+            batch_size=batch,
+            device=self.device,
         )
 
     # ------------------------------------------------------------------------------------ step
@@ -126,13 +147,25 @@ class LearnedModelEnv(ModelBasedEnvBase):
         obs = tensordict.get(self._observation_key)
         if self.validate_inputs:
             where = f"{type(self).__name__}.step"
-            obs = check_tensor(tensordict, self._observation_key, last_dim=self.observation_dim,
-                               dtype=self._obs_dtype, where=where)
-            check_tensor(tensordict, self._action_key, last_dim=self.action_dim, where=where,
-                         batch_shape=obs.shape[:-1])
+            obs = check_tensor(
+                tensordict,
+                self._observation_key,
+                last_dim=self.observation_dim,
+                dtype=self._obs_dtype,
+                where=where,
+            )
+            check_tensor(
+                tensordict,
+                self._action_key,
+                last_dim=self.action_dim,
+                where=where,
+                batch_shape=obs.shape[:-1],
+            )
         action = tensordict.get(self._action_key)
         batch = obs.shape[:-1]
-        inputs = TensorDict({self._observation_key: obs, self._action_key: action}, batch_size=batch)
+        inputs = TensorDict(
+            {self._observation_key: obs, self._action_key: action}, batch_size=batch
+        )
         prediction = self.world_model.step_module(inputs)
         next_obs = prediction.get(PREDICTED_OBSERVATION)
         reward = prediction.get(PREDICTED_REWARD)
@@ -143,9 +176,15 @@ class LearnedModelEnv(ModelBasedEnvBase):
                 f"got {list(terminated.shape)}."
             )
         return TensorDict(
-            {self._observation_key: next_obs, "reward": reward, "terminated": terminated,
-             "done": terminated.clone(), "truncated": torch.zeros_like(terminated)},
-            batch_size=batch, device=self.device,
+            {
+                self._observation_key: next_obs,
+                "reward": reward,
+                "terminated": terminated,
+                "done": terminated.clone(),
+                "truncated": torch.zeros_like(terminated),
+            },
+            batch_size=batch,
+            device=self.device,
         )
 
     def _set_seed(self, seed: int | None) -> None:

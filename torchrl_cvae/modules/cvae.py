@@ -157,7 +157,11 @@ class CVAE(TensorDictModuleBase):
         latent_dim = observation_dim + action_dim if latent_dim is None else latent_dim
         if latent_dim <= 0:
             raise ValueError(f"latent_dim must be positive, got {latent_dim}.")
-        self.observation_dim, self.action_dim, self.latent_dim = observation_dim, action_dim, latent_dim
+        self.observation_dim, self.action_dim, self.latent_dim = (
+            observation_dim,
+            action_dim,
+            latent_dim,
+        )
         self.observation_key, self.action_key = observation_key, action_key
         self.next_observation_key, self.reward_key = next_observation_key, reward_key
         condition_dim, target_dim = observation_dim + action_dim, observation_dim + 1

@@ -58,7 +58,9 @@ class GaussianMLP(nn.Module):
                 f"in_features and out_features must be positive, got {in_features}, {out_features}."
             )
         if not min_log_var < max_log_var:
-            raise ValueError(f"min_log_var ({min_log_var}) must be below max_log_var ({max_log_var}).")
+            raise ValueError(
+                f"min_log_var ({min_log_var}) must be below max_log_var ({max_log_var})."
+            )
         self.in_features = in_features
         self.out_features = out_features
         layers: list[nn.Module] = []

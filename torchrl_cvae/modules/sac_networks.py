@@ -68,7 +68,9 @@ def make_sac_actor(
     if observation_dim <= 0:
         raise ValueError(f"observation_dim must be positive, got {observation_dim}.")
     if len(action_spec.shape) != 1:
-        raise ValueError(f"action_spec must have shape [action_dim], got {tuple(action_spec.shape)}.")
+        raise ValueError(
+            f"action_spec must have shape [action_dim], got {tuple(action_spec.shape)}."
+        )
     action_dim = action_spec.shape[-1]
     net = nn.Sequential(
         MLP(
@@ -138,6 +140,4 @@ def make_sac_qvalue(
         num_cells=list(num_cells),
         activation_class=activation_class,
     )
-    return ValueOperator(
-        net, in_keys=["observation", "action"], out_keys=["state_action_value"]
-    )
+    return ValueOperator(net, in_keys=["observation", "action"], out_keys=["state_action_value"])

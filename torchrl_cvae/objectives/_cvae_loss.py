@@ -49,6 +49,13 @@ class CVAELossBase(LossModule):
         self.cvae = cvae
         self.reduction = reduction
 
+    def _init_decoder_terms(self, num_samples: int, bound_coeff: float) -> None:
+        # Shared by the losses that score the decoder (eqs. 7 and 9).
+        if num_samples < 1:
+            raise ValueError(f"num_samples must be >= 1, got {num_samples}.")
+        self.num_samples = num_samples
+        self.register_coeff_buffer("bound_coeff", bound_coeff)
+
     def _forward_value_estimator_keys(self, **kwargs) -> None:
         pass  # no value estimator
 
@@ -71,7 +78,10 @@ class CVAELossBase(LossModule):
         }
         if with_targets:
             entries[cvae.next_observation_key] = check_tensor(
-                tensordict, keys.next_observation, last_dim=cvae.observation_dim, where=where,
+                tensordict,
+                keys.next_observation,
+                last_dim=cvae.observation_dim,
+                where=where,
                 batch_shape=batch,
             )
             entries[cvae.reward_key] = check_tensor(
@@ -83,15 +93,20 @@ class CVAELossBase(LossModule):
         return out
 
     def _decoder_nll(
-        self, td: TensorDictBase, latent_loc: torch.Tensor, latent_scale: torch.Tensor, num_samples: int
+        self,
+        td: TensorDictBase,
+        latent_loc: torch.Tensor,
+        latent_scale: torch.Tensor,
+        num_samples: int,
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """−(1/n) Σ_i log p_φ(x | z_i, y) with z_i = μ + σ·ε_i (reparameterised, eqs. 7 and 9).
 
         ``td`` holds the condition and target; returns the NLL ``[*batch]`` and the decoder means
         ``[n, *batch, target_dim]``.
         """
-        eps = torch.randn((num_samples, *latent_loc.shape), dtype=latent_loc.dtype,
-                          device=latent_loc.device)
+        eps = torch.randn(
+            (num_samples, *latent_loc.shape), dtype=latent_loc.dtype, device=latent_loc.device
+        )
         condition = td.get(CONDITION_KEY)
         dec_loc, dec_scale = self.cvae.decoder.module(
             latent_loc + latent_scale * eps, condition.expand(num_samples, *condition.shape)
@@ -99,4 +114,6 @@ class CVAELossBase(LossModule):
         return gaussian_nll(td.get(TARGET_KEY), dec_loc, dec_scale).mean(0), dec_loc
 
     def _reduce(self, value: torch.Tensor, tensordict: TensorDictBase) -> torch.Tensor:
-        return self._reduce_loss(value, tensordict if tensordict.batch_size == value.shape else None)
+        return self._reduce_loss(
+            value, tensordict if tensordict.batch_size == value.shape else None
+        )

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import torch
 from tensordict import TensorDict, TensorDictBase
 from tensordict.nn import dispatch
 
@@ -44,6 +43,7 @@ class ELBOLoss(CVAELossBase):
     error of the decoder mean, standardised units), ``posterior_scale``, ``prior_scale``.
 
     Examples:
+        >>> import torch
         >>> from tensordict import TensorDict
         >>> cvae = CVAE(3, 1, encoder_cells=(16,), prior_cells=(16,), decoder_cells=(16,))
         >>> loss = ELBOLoss(cvae)
@@ -67,16 +67,22 @@ class ELBOLoss(CVAELossBase):
         reduction: str = "mean",
     ) -> None:
         super().__init__(cvae, reduction=reduction)
-        if num_samples < 1:
-            raise ValueError(f"num_samples must be >= 1, got {num_samples}.")
-        self.num_samples = num_samples
+        self._init_decoder_terms(num_samples, bound_coeff)
         self.register_coeff_buffer("kl_coeff", kl_coeff)
-        self.register_coeff_buffer("bound_coeff", bound_coeff)
 
     @property
     def out_keys(self) -> list[str]:
-        return ["loss_reconstruction", "loss_kl", "loss_bounds", "kl", "nll", "elbo", "mse",
-                "posterior_scale", "prior_scale"]
+        return [
+            "loss_reconstruction",
+            "loss_kl",
+            "loss_bounds",
+            "kl",
+            "nll",
+            "elbo",
+            "mse",
+            "posterior_scale",
+            "prior_scale",
+        ]
 
     @dispatch
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
@@ -103,4 +109,3 @@ class ELBOLoss(CVAELossBase):
         )
         self._clear_weakrefs(tensordict, out)
         return out
-

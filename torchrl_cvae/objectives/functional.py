@@ -84,7 +84,9 @@ def mmd_rbf(
     k_xy = rbf_kernel(x, y, bandwidths)
     if unbiased:
         if n < 2 or m < 2:
-            raise ValueError(f"the unbiased MMD needs at least 2 samples on each side, got {n} and {m}.")
+            raise ValueError(
+                f"the unbiased MMD needs at least 2 samples on each side, got {n} and {m}."
+            )
         term_xx = (k_xx.sum() - k_xx.diagonal().sum()) / (n * (n - 1))
         term_yy = (k_yy.sum() - k_yy.diagonal().sum()) / (m * (m - 1))
     else:

@@ -87,7 +87,9 @@ class MMDLoss(CVAELossBase):
             raise ValueError(f"update must be 'prior' or 'prior_and_encoder', got {update!r}.")
         bandwidths = torch.as_tensor(list(bandwidths), dtype=torch.float32)
         if bandwidths.numel() == 0 or (bandwidths <= 0).any():
-            raise ValueError(f"bandwidths must be a non-empty list of positive numbers, got {bandwidths}.")
+            raise ValueError(
+                f"bandwidths must be a non-empty list of positive numbers, got {bandwidths}."
+            )
         self.register_buffer("bandwidths", bandwidths)
         self.register_coeff_buffer("coeff", coeff)
         self.feature, self.update, self.unbiased = feature, update, unbiased
@@ -95,8 +97,11 @@ class MMDLoss(CVAELossBase):
     @property
     def in_keys(self) -> list[NestedKey]:
         keys = self.tensor_keys
-        return [*(_join(keys.real, k) for k in super().in_keys),
-                _join(keys.model, keys.observation), _join(keys.model, keys.action)]
+        return [
+            *(_join(keys.real, k) for k in super().in_keys),
+            _join(keys.model, keys.observation),
+            _join(keys.model, keys.action),
+        ]
 
     @property
     def out_keys(self) -> list[str]:
@@ -112,15 +117,20 @@ class MMDLoss(CVAELossBase):
         cvae, keys = self.cvae, self.tensor_keys
         for key in (keys.real, keys.model):
             if key not in tensordict.keys(include_nested=True):
-                raise MissingKeyError(f"MMDLoss: missing sub-tensordict {key!r} (expected 'real' and 'model').")
+                raise MissingKeyError(
+                    f"MMDLoss: missing sub-tensordict {key!r} (expected 'real' and 'model')."
+                )
         real = cvae.condition(self._inputs(tensordict.get(keys.real)))
         with torch.set_grad_enabled(self.update == "prior_and_encoder" and torch.is_grad_enabled()):
             real = cvae.encoder(cvae.target(real))
             z_real = self._features(real.get(POSTERIOR_LOC), real.get(POSTERIOR_SCALE))
-        model = cvae.prior(cvae.condition(self._inputs(tensordict.get(keys.model), with_targets=False)))
+        model = cvae.prior(
+            cvae.condition(self._inputs(tensordict.get(keys.model), with_targets=False))
+        )
         z_model = self._features(model.get(PRIOR_LOC), model.get(PRIOR_SCALE))
-        mmd = mmd_rbf(z_real.flatten(0, -2), z_model.flatten(0, -2), self.bandwidths,
-                      unbiased=self.unbiased)
+        mmd = mmd_rbf(
+            z_real.flatten(0, -2), z_model.flatten(0, -2), self.bandwidths, unbiased=self.unbiased
+        )
         out = TensorDict(loss_mmd=self.coeff * mmd, mmd=mmd.detach())
         self._clear_weakrefs(tensordict, out)
         return out

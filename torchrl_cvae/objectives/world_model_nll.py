@@ -54,11 +54,8 @@ class WorldModelNLLLoss(CVAELossBase):
         reduction: str = "mean",
     ) -> None:
         super().__init__(cvae, reduction=reduction)
-        if num_samples < 1:
-            raise ValueError(f"num_samples must be >= 1, got {num_samples}.")
-        self.num_samples = num_samples
+        self._init_decoder_terms(num_samples, bound_coeff)
         self.register_coeff_buffer("coeff", coeff)
-        self.register_coeff_buffer("bound_coeff", bound_coeff)
 
     @property
     def out_keys(self) -> list[str]:

@@ -12,7 +12,7 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 from tqdm.auto import tqdm
 
 from torchrl_cvae._utils import check_tensor
-from torchrl_cvae.modules.cvae import PREDICTED_OBSERVATION, PREDICTED_REWARD, CVAE
+from torchrl_cvae.modules.cvae import CVAE, PREDICTED_OBSERVATION, PREDICTED_REWARD
 from torchrl_cvae.objectives import ELBOLoss, MMDLoss, PriorDistillationLoss, WorldModelNLLLoss
 from torchrl_cvae.objectives.functional import DEFAULT_MMD_BANDWIDTHS
 
@@ -97,22 +97,29 @@ class CVAEModelTrainer:
             )
         if not 0.0 < holdout_ratio < 1.0:
             raise ValueError(f"holdout_ratio must be in (0, 1), got {holdout_ratio}.")
-        for name, value in dict(batch_size=batch_size, max_holdout=max_holdout,
-                                max_epochs=max_epochs, patience=patience).items():
+        for name, value in dict(
+            batch_size=batch_size, max_holdout=max_holdout, max_epochs=max_epochs, patience=patience
+        ).items():
             if value < 1:
                 raise ValueError(f"{name} must be >= 1, got {value}.")
         self.cvae = cvae
-        self.batch_size, self.holdout_ratio, self.max_holdout = batch_size, holdout_ratio, max_holdout
+        self.batch_size, self.holdout_ratio, self.max_holdout = (
+            batch_size,
+            holdout_ratio,
+            max_holdout,
+        )
         self.max_epochs, self.patience, self.min_improvement = max_epochs, patience, min_improvement
         self.distill, self.finetune_nll, self.progress = distill, finetune_nll, progress
         self.early_stopping_metric = early_stopping_metric
 
-        self.elbo_loss = ELBOLoss(cvae, kl_coeff=kl_coeff, num_samples=num_samples,
-                                  bound_coeff=bound_coeff)
+        self.elbo_loss = ELBOLoss(
+            cvae, kl_coeff=kl_coeff, num_samples=num_samples, bound_coeff=bound_coeff
+        )
         self.distill_loss = PriorDistillationLoss(cvae)
         self.nll_loss = WorldModelNLLLoss(cvae, num_samples=num_samples, bound_coeff=bound_coeff)
-        self.mmd_loss = MMDLoss(cvae, bandwidths=mmd_bandwidths, coeff=mmd_coeff,
-                                feature=mmd_feature, update=mmd_update)
+        self.mmd_loss = MMDLoss(
+            cvae, bandwidths=mmd_bandwidths, coeff=mmd_coeff, feature=mmd_feature, update=mmd_update
+        )
         adam = dict(lr=lr, weight_decay=weight_decay)
         self.elbo_optim = torch.optim.Adam(cvae.parameters(), **adam)
         self.distill_optim = torch.optim.Adam(cvae.prior.parameters(), **adam)
@@ -141,24 +148,39 @@ class CVAEModelTrainer:
         mse = self.early_stopping_metric == "mse"
         metrics: dict[str, float] = {}
         metrics["elbo_epochs"], metrics["elbo_holdout_best"] = self._fit(
-            self.elbo_loss, self.elbo_optim, train, holdout,
-            (lambda out: out["mse"]) if mse else (lambda out: out["nll"] + out["kl"]), "elbo",
+            self.elbo_loss,
+            self.elbo_optim,
+            train,
+            holdout,
+            (lambda out: out["mse"]) if mse else (lambda out: out["nll"] + out["kl"]),
+            "elbo",
         )
         if self.distill:
             # The prior-KL after distillation is the paper's Fig. 11(b) curve.
             metrics["distill_epochs"], metrics["distill_holdout_prior_kl"] = self._fit(
-                self.distill_loss, self.distill_optim, train, holdout,
-                lambda out: out["prior_kl"], "distill",
+                self.distill_loss,
+                self.distill_optim,
+                train,
+                holdout,
+                lambda out: out["prior_kl"],
+                "distill",
             )
         if self.finetune_nll:
             metrics["nll_epochs"], metrics["nll_holdout_best"] = self._fit(
-                self.nll_loss, self.nll_optim, train, holdout,
-                (lambda out: out["mse"]) if mse else (lambda out: out["nll"]), "nll",
+                self.nll_loss,
+                self.nll_optim,
+                train,
+                holdout,
+                (lambda out: out["mse"]) if mse else (lambda out: out["nll"]),
+                "nll",
             )
         metrics.update({f"holdout_{k}": v for k, v in self.evaluate(holdout).items()})
         self.rounds += 1
-        metrics.update(num_train=float(train.shape[0]), num_holdout=float(n_holdout),
-                       seconds=time.perf_counter() - start)
+        metrics.update(
+            num_train=float(train.shape[0]),
+            num_holdout=float(n_holdout),
+            seconds=time.perf_counter() - start,
+        )
         return metrics
 
     @torch.no_grad()
@@ -176,12 +198,16 @@ class CVAEModelTrainer:
         prior_kl = self._mean_over(data, self.distill_loss, "prior_kl")
         nll = self._mean_over(data, self.nll_loss, "nll")
         with set_exploration_type(ExplorationType.DETERMINISTIC):
-            pred = self.cvae.step_module(data.select(self.cvae.observation_key, self.cvae.action_key))
+            pred = self.cvae.step_module(
+                data.select(self.cvae.observation_key, self.cvae.action_key)
+            )
         next_obs = data.get(self.cvae.next_observation_key)
         obs = data.get(self.cvae.observation_key)
         reward = data.get(self.cvae.reward_key)
         return dict(
-            elbo=elbo, prior_kl=prior_kl, env_nll=nll,
+            elbo=elbo,
+            prior_kl=prior_kl,
+            env_nll=nll,
             one_step_mse=(pred.get(PREDICTED_OBSERVATION) - next_obs).pow(2).mean().item(),
             zero_change_mse=(obs - next_obs).pow(2).mean().item(),
             reward_mse=(pred.get(PREDICTED_REWARD) - reward).pow(2).mean().item(),
@@ -195,20 +221,30 @@ class CVAEModelTrainer:
         real = self._check_data(real, "adapt")
         mmd_values = []
         for _ in range(steps):
-            batch = TensorDict(real=_sample(real, self.batch_size), model=_sample(model, self.batch_size))
+            batch = TensorDict(
+                real=_sample(real, self.batch_size), model=_sample(model, self.batch_size)
+            )
             out = self.mmd_loss(batch)
             self.mmd_optim.zero_grad(set_to_none=True)
             out["loss_mmd"].backward()
             self.mmd_optim.step()
             mmd_values.append(out["mmd"].item())
-        return dict(mmd_first=mmd_values[0] if mmd_values else float("nan"),
-                    mmd_last=mmd_values[-1] if mmd_values else float("nan"), adapt_steps=float(steps))
+        return dict(
+            mmd_first=mmd_values[0] if mmd_values else float("nan"),
+            mmd_last=mmd_values[-1] if mmd_values else float("nan"),
+            adapt_steps=float(steps),
+        )
 
     def state_dict(self) -> dict:
         """Optimiser states and the round counter (the CVAE's weights are in ``cvae.state_dict()``)."""
-        return dict(rounds=self.rounds, nonfinite_steps=self.nonfinite_steps, elbo_optim=self.elbo_optim.state_dict(),
-                    distill_optim=self.distill_optim.state_dict(),
-                    nll_optim=self.nll_optim.state_dict(), mmd_optim=self.mmd_optim.state_dict())
+        return dict(
+            rounds=self.rounds,
+            nonfinite_steps=self.nonfinite_steps,
+            elbo_optim=self.elbo_optim.state_dict(),
+            distill_optim=self.distill_optim.state_dict(),
+            nll_optim=self.nll_optim.state_dict(),
+            mmd_optim=self.mmd_optim.state_dict(),
+        )
 
     def load_state_dict(self, state: dict) -> None:
         self.rounds = state["rounds"]
@@ -240,7 +276,9 @@ class CVAEModelTrainer:
         best = self._holdout(loss_module, holdout, holdout_metric)
         best_state = copy.deepcopy(self.cvae.state_dict())
         stale, epoch = 0, 0
-        bar = tqdm(total=self.max_epochs, desc=f"model/{phase}", disable=not self.progress, leave=False)
+        bar = tqdm(
+            total=self.max_epochs, desc=f"model/{phase}", disable=not self.progress, leave=False
+        )
         for epoch in range(1, self.max_epochs + 1):
             for index in torch.randperm(train.shape[0], device=train.device).split(self.batch_size):
                 out = loss_module(train[index])
@@ -269,7 +307,9 @@ class CVAEModelTrainer:
     def _holdout(self, loss_module, holdout: TensorDictBase, metric) -> float:
         # The losses sample z: evaluate with the same noise every epoch (common random numbers),
         # so early stopping compares weights, not draws, and the caller's RNG stream is untouched.
-        devices = [holdout.device] if holdout.device is not None and holdout.device.type == "cuda" else []
+        devices = (
+            [holdout.device] if holdout.device is not None and holdout.device.type == "cuda" else []
+        )
         with torch.random.fork_rng(devices=devices):
             torch.manual_seed(0)
             total = 0.0

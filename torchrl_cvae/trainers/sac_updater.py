@@ -53,7 +53,9 @@ def _stacked_mlp_evaluator(qvalue_network: TensorDictModule) -> Callable | None:
             weight, bias = params.get((*layer, "weight")), params.get((*layer, "bias"))
             if hidden is None:  # shared input: all critics' first layers in one matmul
                 n, out_f, in_f = weight.shape
-                hidden = torch.addmm(bias.reshape(n * out_f), x, weight.reshape(n * out_f, in_f).t())
+                hidden = torch.addmm(
+                    bias.reshape(n * out_f), x, weight.reshape(n * out_f, in_f).t()
+                )
                 hidden = hidden.view(x.shape[0], n, out_f).transpose(0, 1)
             else:
                 hidden = torch.baddbmm(bias.unsqueeze(-2), hidden, weight.transpose(-1, -2))
@@ -143,7 +145,9 @@ class SACUpdater:
         if not 0.0 < tau <= 1.0:
             raise ValueError(f"tau must be in (0, 1], got {tau}.")
         if loss_function not in ("l2", "l1", "smooth_l1"):
-            raise ValueError(f"loss_function must be 'l2', 'l1' or 'smooth_l1', got {loss_function!r}.")
+            raise ValueError(
+                f"loss_function must be 'l2', 'l1' or 'smooth_l1', got {loss_function!r}."
+            )
         self.tau = float(tau)
         self.loss_module = SACLoss(
             actor,
@@ -188,7 +192,9 @@ class SACUpdater:
         self._online = [online[key].data for key in online]
         self._target = [target[key].data for key in online]
 
-    def _compute_loss(self, batch: TensorDictBase) -> tuple[torch.Tensor, TensorDictBase, torch.Tensor]:
+    def _compute_loss(
+        self, batch: TensorDictBase
+    ) -> tuple[torch.Tensor, TensorDictBase, torch.Tensor]:
         out = self.loss_module(batch)
         total = out["loss_actor"] + out["loss_qvalue"] + out["loss_alpha"]
         return total, out.detach(), batch.get(self.loss_module.tensor_keys.priority)

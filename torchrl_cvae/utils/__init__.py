@@ -8,4 +8,10 @@ from torchrl_cvae.utils.checkpoint import (
     set_rng_state,
 )
 
-__all__ = ["NonFiniteStateError", "get_rng_state", "load_checkpoint", "save_checkpoint", "set_rng_state"]
+__all__ = [
+    "NonFiniteStateError",
+    "get_rng_state",
+    "load_checkpoint",
+    "save_checkpoint",
+    "set_rng_state",
+]
