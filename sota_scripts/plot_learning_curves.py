@@ -40,7 +40,7 @@ def main() -> None:
             {seed: f.set_index("env_steps")["eval/return_mean"] for seed, f in frames.items()},
             axis=1,
         ).dropna()
-        mean, low, high = table.mean(1), table.min(1), table.max(1)
+        mean, low, high = table.mean(axis=1), table.min(axis=1), table.max(axis=1)
         label = os.path.relpath(run_dir)
         ax.plot(mean.index, mean.values, label=f"{label} ({len(frames)} seeds)")
         ax.fill_between(mean.index, low.values, high.values, alpha=0.25)

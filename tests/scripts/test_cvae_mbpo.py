@@ -60,6 +60,11 @@ def test_smoke_preset_end_to_end(tmp_path):
     assert (frame["model/rounds"] == [1, 2, 3, 4]).all()
     assert frame["sac/updates"].iloc[-1] == 310  # utd 1, from the batch that reaches step 100
     assert (run_dir / "checkpoint.pt").exists() and (run_dir / "config.yaml").exists()
+    state = torch.load(run_dir / "checkpoint.pt", weights_only=False)
+    # the real buffer holds exactly the 400 real steps: model rollouts never enter it
+    assert state["real_rb"]["data"].shape == (400,)
+    assert state["real_rb"]["writer"]["_write_count"] == 400
+    assert state["model_rb"]["writer"]["_write_count"] == 4 * 200  # 4 rounds x 200 starts x k=1
 
 
 def test_bad_config_stops_before_any_work(tmp_path):
