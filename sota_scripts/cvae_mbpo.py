@@ -61,9 +61,10 @@ def train(cfg: DictConfig) -> str:
     )
     if cfg.resume:
         check_resume_config(OmegaConf.load(config_path), cfg)
-    elif os.path.exists(ckpt_path):
+    elif os.path.exists(ckpt_path) or os.path.exists(os.path.join(run_dir, "metrics.csv")):
         raise FileExistsError(
-            f"{run_dir} already holds a run; pass resume=true or another run_dir."
+            f"{run_dir} already holds a run; pass resume=true (or delete it, or choose another "
+            "run_dir)."
         )
     OmegaConf.save(cfg, config_path)
     torch.manual_seed(cfg.seed)
@@ -82,33 +83,22 @@ def train(cfg: DictConfig) -> str:
     counters = dict(
         env_steps=0, sac_updates=0, model_rounds=0, nonfinite_predictions=0, wall_time=0.0
     )
+    # What a checkpoint holds (besides the counters), by name.
+    parts = dict(
+        model_env=model_env,
+        model_trainer=model_trainer,
+        sac=sac,
+        real_rb=real_rb,
+        model_rb=model_rb,
+        collector=collector,
+        metrics_csv=metrics_csv,
+    )
     if cfg.resume:
-        counters = restore_run_state(
-            load_checkpoint(ckpt_path),
-            model_env=model_env,
-            model_trainer=model_trainer,
-            sac=sac,
-            real_rb=real_rb,
-            model_rb=model_rb,
-            collector=collector,
-            metrics_csv=metrics_csv,
-        )
+        counters = restore_run_state(load_checkpoint(ckpt_path), **parts)
     utd, batch_size, real_ratio = cfg.sac.utd_ratio, cfg.sac.batch_size, cfg.sac.real_ratio
 
     def save() -> None:
-        save_checkpoint(
-            ckpt_path,
-            run_state(
-                counters=counters,
-                model_env=model_env,
-                model_trainer=model_trainer,
-                sac=sac,
-                real_rb=real_rb,
-                model_rb=model_rb,
-                collector=collector,
-                metrics_csv=metrics_csv,
-            ),
-        )
+        save_checkpoint(ckpt_path, run_state(counters=counters, **parts))
 
     # ---------------------------------------------------------------------------- loop
     model_metrics, sac_sums, sac_count, episode_return = {}, {}, 0, float("nan")
