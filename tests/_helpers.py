@@ -37,3 +37,19 @@ def grads_of(module: torch.nn.Module) -> dict[str, bool]:
         name: p.grad is not None and bool(p.grad.abs().sum() > 0)
         for name, p in module.named_parameters()
     }
+
+
+def run_script(script: str, *args: str, timeout: float = 600):
+    """Run ``python sota_scripts/<script> *args`` from the repository root; the CompletedProcess."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    return subprocess.run(
+        [sys.executable, f"sota_scripts/{script}", *map(str, args)],
+        cwd=root,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )

@@ -1,32 +1,16 @@
 """End-to-end runs of the scripts in a subprocess."""
 
 import json
-import subprocess
-import sys
-from pathlib import Path
 
 import pytest
-
-ROOT = Path(__file__).resolve().parents[1]
+from _helpers import run_script
 
 
 @pytest.mark.slow
 def test_world_model_demo(tmp_path):
     out = tmp_path / "demo.json"
-    proc = subprocess.run(
-        [
-            sys.executable,
-            "sota_scripts/world_model_demo.py",
-            "--steps",
-            "400",
-            "--no-progress",
-            "--out",
-            str(out),
-        ],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=300,
+    proc = run_script(
+        "world_model_demo.py", "--steps", "400", "--no-progress", "--out", str(out), timeout=300
     )
     assert proc.returncode == 0, proc.stderr
     assert f"metrics written to {out}" in proc.stdout
@@ -36,11 +20,5 @@ def test_world_model_demo(tmp_path):
 
 
 def test_world_model_demo_rejects_bad_steps():
-    proc = subprocess.run(
-        [sys.executable, "sota_scripts/world_model_demo.py", "--steps", "3"],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
+    proc = run_script("world_model_demo.py", "--steps", "3", timeout=120)
     assert proc.returncode == 2 and "--steps must be at least 50, got 3" in proc.stderr

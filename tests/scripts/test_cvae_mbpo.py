@@ -1,13 +1,13 @@
 """End-to-end runs of sota_scripts/cvae_mbpo.py with the smoke preset."""
 
 import os
-import subprocess
 import sys
 from pathlib import Path
 
 import pandas as pd
 import pytest
 import torch
+from _helpers import run_script
 from hydra import compose, initialize_config_dir
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -33,18 +33,8 @@ def csv_without_times(run_dir):
 @pytest.mark.slow
 def test_smoke_preset_end_to_end(tmp_path):
     run_dir = tmp_path / "run"
-    proc = subprocess.run(
-        [
-            sys.executable,
-            "sota_scripts/cvae_mbpo.py",
-            "preset=smoke",
-            f"run_dir={run_dir}",
-            "progress=true",
-        ],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=600,
+    proc = run_script(
+        "cvae_mbpo.py", "preset=smoke", f"run_dir={run_dir}", "progress=true", timeout=600
     )
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert f"results: {run_dir}/metrics.csv" in proc.stdout
@@ -68,17 +58,11 @@ def test_smoke_preset_end_to_end(tmp_path):
 
 
 def test_bad_config_stops_before_any_work(tmp_path):
-    proc = subprocess.run(
-        [
-            sys.executable,
-            "sota_scripts/cvae_mbpo.py",
-            "preset=smoke",
-            "sac.real_ratio=2",
-            f"run_dir={tmp_path / 'run'}",
-        ],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
+    proc = run_script(
+        "cvae_mbpo.py",
+        "preset=smoke",
+        "sac.real_ratio=2",
+        f"run_dir={tmp_path / 'run'}",
         timeout=120,
     )
     assert proc.returncode == 1
@@ -142,18 +126,12 @@ def test_wandb_offline(tmp_path, monkeypatch):
 @pytest.mark.slow
 def test_multi_process_collection(tmp_path):
     run_dir = tmp_path / "run"
-    proc = subprocess.run(
-        [
-            sys.executable,
-            "sota_scripts/cvae_mbpo.py",
-            "preset=smoke",
-            "num_collectors=2",
-            "total_frames=200",
-            f"run_dir={run_dir}",
-        ],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
+    proc = run_script(
+        "cvae_mbpo.py",
+        "preset=smoke",
+        "num_collectors=2",
+        "total_frames=200",
+        f"run_dir={run_dir}",
         timeout=600,
     )
     assert proc.returncode == 0, proc.stderr[-3000:]
