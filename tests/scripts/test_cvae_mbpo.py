@@ -138,3 +138,12 @@ def test_multi_process_collection(tmp_path):
     frame = pd.read_csv(run_dir / "metrics.csv")
     assert frame["env_steps"].tolist() == [100, 200]
     assert frame["sac/updates"].iloc[-1] == 110
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("task", ["reacher", "reacher3d", "pusher", "swimmer", "hopper"])
+def test_every_task_runs(tmp_path, task):
+    cvae_mbpo.train(smoke_cfg(tmp_path / "run", f"task={task}", "total_frames=200"))
+    frame = pd.read_csv(tmp_path / "run" / "metrics.csv")
+    assert frame["env_steps"].tolist() == [100, 200]
+    assert frame["eval/return_mean"].notna().all() and frame["model/rounds"].iloc[-1] == 2
