@@ -226,6 +226,7 @@ MODEL_METRICS = (
     "seconds",
     "mmd_first",
     "mmd_last",
+    "nonfinite_steps",
 )
 SAC_METRICS = ("loss_actor", "loss_qvalue", "loss_alpha", "alpha", "entropy")
 #: The columns of ``metrics.csv``, one row per evaluation. ``time/*`` and ``wall_time`` are

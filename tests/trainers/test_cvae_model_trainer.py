@@ -25,6 +25,7 @@ METRICS = {
     "nll_holdout_best",
     "num_train",
     "num_holdout",
+    "nonfinite_steps",
     "seconds",
 }
 
@@ -107,6 +108,26 @@ class TestCVAEModelTrainer:
             for key, value in module.state_dict().items():
                 assert torch.equal(value, before[key])
         assert any(not torch.equal(v, prior[k]) for k, v in cvae.prior.state_dict().items())
+
+    def test_non_finite_loss_steps_are_skipped(self):
+        cvae = make_tiny_cvae()
+        trainer = CVAEModelTrainer(
+            cvae, max_epochs=3, patience=10, distill=False, finetune_nll=False
+        )
+        real_forward = trainer.elbo_loss.forward
+
+        def nan_forward(td):
+            out = real_forward(td)
+            out["loss_kl"] = out["loss_kl"] * float("nan")
+            return out
+
+        trainer.elbo_loss.forward = nan_forward
+        before = copy.deepcopy(cvae.state_dict())
+        metrics = trainer.train(make_transitions((300,)))  # 240 train rows: 1 batch per epoch
+        assert metrics["nonfinite_steps"] == 3 == trainer.nonfinite_steps
+        for key, value in cvae.state_dict().items():
+            if "normalizer" not in key:
+                assert torch.equal(value, before[key]), key
 
     def test_state_dict_round_trip(self):
         trainer = CVAEModelTrainer(make_tiny_cvae(), max_epochs=1)

@@ -179,6 +179,7 @@ class CVAEModelTrainer:
         metrics.update(
             num_train=float(train.shape[0]),
             num_holdout=float(n_holdout),
+            nonfinite_steps=float(self.nonfinite_steps),
             seconds=time.perf_counter() - start,
         )
         return metrics
