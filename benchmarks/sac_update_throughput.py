@@ -6,6 +6,7 @@ transitions. In one process, interleaved over repeats (median reported), after a
     stock            SACLoss + three Adams + SoftUpdate, the naive TorchRL loop
     updater          SACUpdater(compile=False)
     updater_compile  SACUpdater(compile=True)                      (torch.compile, inductor)
+    updater_mincut   the same with inductor's default min-cut partitioner (saves bool ReLU masks)
     updater_aot      SACUpdater(compile={"backend": "aot_eager"})  (torch.compile, no codegen)
     hand_written     plain PyTorch SAC update of the same networks (the reference, ratio 1.0)
 
@@ -244,7 +245,12 @@ def main() -> None:
         "updater": make_updater(0, False).update,
     }
     compile_info: dict[str, dict] = {}
-    for name, option in (("updater_compile", True), ("updater_aot", {"backend": "aot_eager"})):
+    compiled_variants = (
+        ("updater_compile", True),
+        ("updater_mincut", {"options": {"custom_partitioner_fn": None, "fallback_random": True}}),
+        ("updater_aot", {"backend": "aot_eager"}),
+    )
+    for name, option in compiled_variants:
         start = time.perf_counter()
         try:
             fn = make_updater(0, option).update

@@ -15,6 +15,10 @@ from torchrl.data import Bounded
 
 from torchrl_cvae.modules import make_sac_actor, make_sac_qvalue
 from torchrl_cvae.trainers import SACUpdater
+from torchrl_cvae.trainers.compile_options import (
+    SaveActivationsPartitioner,
+    inductor_compile_kwargs,
+)
 
 OBS, ACT = 4, 2
 BENCHMARK = pathlib.Path(__file__).parents[2] / "benchmarks" / "sac_update_throughput.py"
@@ -222,6 +226,73 @@ class TestSACUpdater:
         bad = make_batch()
         bad["next", "reward"][0] = float("nan")
         assert int(compiled.update(bad)["skipped"]) == 1 and compiled.skipped_updates == 1
+
+    def test_inductor_update_uses_the_activation_saving_partitioner(self, monkeypatch):
+        # The partitioner is what makes the compiled update fast on CPU (no bool ReLU masks,
+        # benchmarks/inductor_mask_store.py); caches off, so the graph is really partitioned.
+        monkeypatch.setattr(torch._inductor.config, "fx_graph_cache", False)
+        monkeypatch.setattr(torch._functorch.config, "enable_autograd_cache", False)
+        calls = []
+        original = SaveActivationsPartitioner.__call__
+
+        def counting(self, gm, joint_inputs, **kwargs):
+            calls.append(len(gm.graph.nodes))
+            return original(self, gm, joint_inputs, **kwargs)
+
+        monkeypatch.setattr(SaveActivationsPartitioner, "__call__", counting)
+        torch._dynamo.reset()
+        eager, compiled = make_updater(), make_updater(compile=True)
+        for i in range(2):
+            torch.manual_seed(i)
+            a = eager.update(make_batch(seed=i))
+            torch.manual_seed(i)
+            b = compiled.update(make_batch(seed=i))
+            torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-5)
+        assert compiled.compiled and len(calls) == 1
+        for x, y in zip(snapshot(eager).values(), snapshot(compiled).values()):
+            torch.testing.assert_close(x, y, rtol=1e-4, atol=1e-5)
+
+    def test_failed_compilation_warns_and_runs_eagerly(self):
+        def broken_backend(gm, example_inputs):
+            raise RuntimeError("no C++ compiler here")
+
+        torch._dynamo.reset()
+        eager, compiled = make_updater(), make_updater(compile={"backend": broken_backend})
+        assert compiled.compiled
+        torch.manual_seed(0)
+        a = eager.update(make_batch())
+        torch.manual_seed(0)
+        with pytest.warns(RuntimeWarning, match="no C\\+\\+ compiler here.*run eagerly"):
+            b = compiled.update(make_batch())
+        torch.testing.assert_close(a, b)
+        assert not compiled.compiled
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")  # warned once, not on every update
+            compiled.update(make_batch(seed=2))
+
+    def test_a_bad_batch_raises_eagers_error_without_the_fallback_warning(self):
+        compiled = make_updater(compile={"backend": "eager"})
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", RuntimeWarning)
+            with pytest.raises(KeyError, match="action"):
+                compiled.update(make_batch().exclude("action"))
+        assert compiled.compiled
+
+
+class TestInductorCompileKwargs:
+    def test_adds_the_partitioner_for_inductor_only(self):
+        options = inductor_compile_kwargs({"options": {"max_autotune": False}})
+        assert isinstance(options["options"]["custom_partitioner_fn"], SaveActivationsPartitioner)
+        assert options["options"]["max_autotune"] is False
+        assert options["options"]["fallback_random"] is True
+        assert inductor_compile_kwargs({"backend": "aot_eager"}) == {"backend": "aot_eager"}
+        # torch.compile takes mode or options, not both: a mode is left alone
+        assert inductor_compile_kwargs({"mode": "max-autotune"}) == {"mode": "max-autotune"}
+
+    def test_keeps_the_callers_partitioner(self):
+        given = {"options": {"custom_partitioner_fn": None, "fallback_random": False}}
+        assert inductor_compile_kwargs(given) == given
+        assert given == {"options": {"custom_partitioner_fn": None, "fallback_random": False}}
 
 
 if __name__ == "__main__":

@@ -5,12 +5,16 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any, Literal
 
+import warnings
+
 import torch
 from tensordict import TensorDict, TensorDictBase
 from tensordict.nn import TensorDictModule
 from torch import nn
 from torchrl.data import TensorSpec
 from torchrl.objectives import SACLoss, SoftUpdate, ValueEstimators
+
+from torchrl_cvae.trainers.compile_options import inductor_compile_kwargs
 
 __all__ = ["SACUpdater"]
 
@@ -81,7 +85,9 @@ class SACUpdater:
     * one fused Adam over three parameter groups (one kernel per group, one ``step``);
     * the target update is a single ``torch._foreach_lerp_`` over the critic/target tensors
       (a :class:`~torchrl.objectives.SoftUpdate` is still attached, so the loss does not warn);
-    * grads are set to ``None`` rather than zeroed; the batch is narrowed to the loss' in-keys once.
+    * grads are set to ``None`` rather than zeroed; the batch is narrowed to the loss' in-keys once;
+    * optionally (``compile=True``), the loss and its backward are compiled by inductor, which is
+      what makes the update faster than a hand-written eager one.
 
     Non-finite guard: if the total loss or any gradient is not finite, no optimiser step and no
     target update happen; :attr:`skipped_updates` and :attr:`consecutive_skips` are incremented
@@ -103,9 +109,14 @@ class SACUpdater:
         target_entropy: ``"auto"`` (``-action_dim``) or a number (per-task target). Default: ``"auto"``.
         loss_function: critic regression loss, ``"l2"``, ``"l1"`` or ``"smooth_l1"``. Default: ``"l2"``.
         compile: ``False``; ``True`` to :func:`torch.compile` the loss forward (and through
-            AOTAutograd its backward) with default options; or a dict of :func:`torch.compile`
-            kwargs, e.g. ``{"backend": "aot_eager"}``. The finite check, optimiser step and target
-            update stay eager. Default: ``False``.
+            AOTAutograd its backward) with inductor; or a dict of :func:`torch.compile` kwargs,
+            e.g. ``{"backend": "aot_eager"}``. With inductor, the joint graph is split by
+            :class:`~torchrl_cvae.trainers.compile_options.SaveActivationsPartitioner` (saved float
+            activations instead of bool ReLU masks, whose CPU kernels are slow). The finite check,
+            optimiser step and target update stay eager. Compilation happens on the first
+            :meth:`update`; if it fails (no C++ compiler, say), a ``RuntimeWarning`` names the
+            error and the updates run eagerly (:attr:`compiled` turns ``False``). Default:
+            ``False``.
 
     Examples:
         >>> import torch
@@ -182,9 +193,40 @@ class SACUpdater:
         self.skipped_updates = 0
         self.consecutive_skips = 0
         self._loss_step = self._compute_loss
+        self._compile_checked = True
         if compile:
-            options = compile if isinstance(compile, dict) else {}
+            options = inductor_compile_kwargs(compile if isinstance(compile, dict) else {})
             self._loss_step = torch.compile(self._compute_loss, **options)
+            self._compile_checked = False  # compilation happens on the first call
+
+    @property
+    def compiled(self) -> bool:
+        """Whether the loss runs compiled (``False`` after falling back to eager)."""
+        return self._loss_step != self._compute_loss  # bound methods: compare with ==, not is
+
+    def _run_loss(
+        self, batch: TensorDictBase
+    ) -> tuple[torch.Tensor, TensorDictBase, torch.Tensor]:
+        if self._compile_checked:
+            return self._loss_step(batch)
+        try:
+            result = self._loss_step(batch)
+        except Exception as err:  # noqa: BLE001 - a compiler failure, or a bad batch:
+            result = self._compute_loss(batch)  # a bad batch raises here, with eager's error
+            root: BaseException = err
+            # BackendCompilerFailed keeps the compiler's own error as inner_exception
+            while (inner := getattr(root, "inner_exception", None) or root.__cause__) is not None:
+                root = inner
+            reason = (str(root).strip().splitlines() or [""])[0]
+            warnings.warn(
+                f"torch.compile of the SAC loss failed ({type(root).__name__}: {reason}); "
+                "the SAC updates run eagerly.",
+                RuntimeWarning,
+                stacklevel=3,
+            )
+            self._loss_step = self._compute_loss
+        self._compile_checked = True
+        return result
 
     def _collect_target_pairs(self) -> None:
         online = dict(self.loss_module.qvalue_network_params.items(True, True))
@@ -211,7 +253,7 @@ class SACUpdater:
             A TensorDict of detached scalars: ``loss_actor``, ``loss_qvalue``, ``loss_alpha``,
             ``alpha``, ``entropy`` and ``skipped`` (1 when the step was skipped as non-finite).
         """
-        total, out, td_error = self._loss_step(batch.select(*self._in_keys))
+        total, out, td_error = self._run_loss(batch.select(*self._in_keys))
         batch.set(self.loss_module.tensor_keys.priority, td_error.detach())
         self.optimizer.zero_grad(set_to_none=True)
         total.backward()
