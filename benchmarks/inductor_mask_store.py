@@ -57,8 +57,8 @@ def main() -> None:
     print(f"{'case':<36} {'eager':>8} {'inductor':>9}")
     for name, fn in CASES.items():
         compiled = torch.compile(fn)
-        eager_us = microseconds(lambda: fn(x), args.calls, args.repeats)
-        compiled_us = microseconds(lambda: compiled(x), args.calls, args.repeats)
+        eager_us = microseconds(lambda fn=fn: fn(x), args.calls, args.repeats)
+        compiled_us = microseconds(lambda c=compiled: c(x), args.calls, args.repeats)
         results[name] = {"eager_us": round(eager_us, 1), "inductor_us": round(compiled_us, 1)}
         print(f"{name:<36} {eager_us:>8.1f} {compiled_us:>9.1f}")
     payload = {

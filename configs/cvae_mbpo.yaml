@@ -24,7 +24,7 @@ resume: false                 # continue the run found in run_dir
 run_dir: runs/${task.name}/${algorithm.name}/seed${seed}
 max_consecutive_nonfinite: 100  # non-finite SAC updates in a row before the run stops
 progress: true                # tqdm progress bar (false for sweeps)
-compile: false                # torch.compile the SAC update
+compile: true                 # torch.compile the SAC loss (inductor; eager if compilation fails)
 
 hydra:
   output_subdir: null         # the resolved config is saved as <run_dir>/config.yaml instead

@@ -131,7 +131,7 @@ class RunConfig:
     run_dir: str = "runs"
     max_consecutive_nonfinite: int = 100
     progress: bool = True
-    compile: bool = False
+    compile: bool = True
 
 
 def _choice(key: str, value: Any, allowed) -> None:

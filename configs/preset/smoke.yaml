@@ -12,6 +12,7 @@ eval_every: 100
 eval_episodes: 2
 checkpoint_every_epochs: 1
 progress: false
+compile: false              # compiling (about 10 s) costs more than it saves in a run this short
 model:
   encoder_cells: [32, 32]
   prior_cells: [32, 32]

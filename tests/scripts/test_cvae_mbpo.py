@@ -147,3 +147,18 @@ def test_every_task_runs(tmp_path, task):
     frame = pd.read_csv(tmp_path / "run" / "metrics.csv")
     assert frame["env_steps"].tolist() == [100, 200]
     assert frame["eval/return_mean"].notna().all() and frame["model/rounds"].iloc[-1] == 2
+
+
+@pytest.mark.slow
+def test_compiled_sac_updates_in_the_pipeline(tmp_path, recwarn):
+    # compile=true is the default of the full config (the smoke preset turns it off)
+    assert compose_default_compile() is True
+    cvae_mbpo.train(smoke_cfg(tmp_path / "run", "compile=true", "total_frames=200"))
+    frame = pd.read_csv(tmp_path / "run" / "metrics.csv")
+    assert frame["env_steps"].tolist() == [100, 200] and frame["sac/updates"].iloc[-1] == 110
+    assert not [w for w in recwarn if "torch.compile of the SAC loss failed" in str(w.message)]
+
+
+def compose_default_compile():
+    with initialize_config_dir(config_dir=str(ROOT / "configs"), version_base="1.3"):
+        return validate(compose(config_name="cvae_mbpo")).compile

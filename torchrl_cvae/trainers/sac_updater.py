@@ -2,10 +2,9 @@
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable
 from typing import Any, Literal
-
-import warnings
 
 import torch
 from tensordict import TensorDict, TensorDictBase
@@ -204,9 +203,7 @@ class SACUpdater:
         """Whether the loss runs compiled (``False`` after falling back to eager)."""
         return self._loss_step != self._compute_loss  # bound methods: compare with ==, not is
 
-    def _run_loss(
-        self, batch: TensorDictBase
-    ) -> tuple[torch.Tensor, TensorDictBase, torch.Tensor]:
+    def _run_loss(self, batch: TensorDictBase) -> tuple[torch.Tensor, TensorDictBase, torch.Tensor]:
         if self._compile_checked:
             return self._loss_step(batch)
         try:
