@@ -103,4 +103,4 @@ resume: false
 run_dir: results/inverted_pendulum/cvae_mbpo/seed1
 max_consecutive_nonfinite: 100
 progress: false
-compile: false
+compile: true
