@@ -12,14 +12,12 @@ eager, while float outputs are as fast as eager. Results go to a JSON file.
 from __future__ import annotations
 
 import argparse
-import json
-import os
-import platform
 import statistics
 import time
 from collections.abc import Callable
 
 import torch
+from _report import machine_info, write_json
 
 CASES: dict[str, Callable[[torch.Tensor], object]] = {
     "relu (float out)": lambda x: torch.relu(x),
@@ -64,23 +62,10 @@ def main() -> None:
     payload = {
         "benchmark": "inductor_mask_store",
         "config": {"shape": list(x.shape), **vars(args)},
-        "machine": {
-            "platform": platform.platform(),
-            "python": platform.python_version(),
-            "cpu_count": os.cpu_count(),
-            "torch_threads": torch.get_num_threads(),
-            "torch": torch.__version__,
-            "cpu_capability": torch.backends.cpu.get_cpu_capability(),
-        },
+        "machine": machine_info(),
         "results": results,
     }
-    os.makedirs(os.path.dirname(args.out) or ".", exist_ok=True)
-    tmp = f"{args.out}.tmp"
-    with open(tmp, "w") as f:
-        json.dump(payload, f, indent=2)
-    os.replace(tmp, args.out)
-    print(f"wrote {args.out}")
-
+    write_json(payload, args.out)
 
 if __name__ == "__main__":
     main()

@@ -21,18 +21,14 @@ from __future__ import annotations
 
 import argparse
 import copy
-import json
 import math
-import os
-import platform
 import statistics
 import time
 import traceback
 from collections.abc import Callable
 
-import tensordict
 import torch
-import torchrl
+from _report import machine_info, write_json
 from tensordict import TensorDict
 from torch import nn
 from torch.nn import functional as F
@@ -305,26 +301,11 @@ def main() -> None:
             "num_cells": list(CELLS),
             **vars(args),
         },
-        "machine": {
-            "platform": platform.platform(),
-            "processor": platform.processor(),
-            "python": platform.python_version(),
-            "cpu_count": os.cpu_count(),
-            "torch_threads": torch.get_num_threads(),
-            "torch": torch.__version__,
-            "torchrl": torchrl.__version__,
-            "tensordict": tensordict.__version__,
-        },
+        "machine": machine_info(),
         "results": results,
         "compile": compile_info,
     }
-    os.makedirs(os.path.dirname(args.out) or ".", exist_ok=True)
-    tmp = f"{args.out}.tmp"
-    with open(tmp, "w") as f:
-        json.dump(payload, f, indent=2)
-    os.replace(tmp, args.out)
-    print(f"wrote {args.out}")
-
+    write_json(payload, args.out)
 
 if __name__ == "__main__":
     main()

@@ -10,15 +10,11 @@ with a TorchRL policy, and writes transitions/s with the machine's details to a 
 from __future__ import annotations
 
 import argparse
-import json
-import os
-import platform
 import statistics
 import time
 
-import tensordict
 import torch
-import torchrl
+from _report import machine_info, write_json
 from tensordict import TensorDict
 from tensordict.nn import TensorDictModule
 from torch import nn
@@ -117,29 +113,15 @@ def main() -> None:
             rollout_states=args.rollout_states,
         ),
         results=results,
-        machine=dict(
-            platform=platform.platform(),
-            processor=platform.processor(),
-            cpu_count=os.cpu_count(),
-            torch_threads=torch.get_num_threads(),
-            python=platform.python_version(),
-            torch=torch.__version__,
-            torchrl=torchrl.__version__,
-            tensordict=tensordict.__version__,
-        ),
+        machine=machine_info(),
         command="python benchmarks/world_model_throughput.py",
     )
-    os.makedirs(os.path.dirname(args.out) or ".", exist_ok=True)
-    tmp = args.out + ".tmp"
-    with open(tmp, "w") as f:
-        json.dump(report, f, indent=2)
-    os.replace(tmp, args.out)
     for name, value in results.items():
         print(
             f"{name:32s} {value['transitions_per_s']:>12,.0f} transitions/s "
             f"({value['seconds_median']:.3f} s)"
         )
-    print(f"wrote {args.out}")
+    write_json(report, args.out)
 
 
 if __name__ == "__main__":

@@ -14,7 +14,7 @@ defaults:
 
 seed: 0
 device: cpu                   # cpu | cuda | auto
-total_frames: 7500            # real env steps of the run (about 10 minutes on 2 CPU cores)
+total_frames: 7500            # real env steps of the run (about 8.5 minutes on 2 CPU cores)
 frames_per_batch: 10          # env steps collected between two rounds of G updates each
 num_collectors: 1             # >1: multi-process collection (MultiSyncCollector)
 eval_every: 250               # env steps between evaluations (a multiple of frames_per_batch)

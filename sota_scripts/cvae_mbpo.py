@@ -15,6 +15,7 @@ from __future__ import annotations
 import os
 import sys
 import time
+import warnings
 
 import hydra
 import torch
@@ -42,6 +43,9 @@ from tqdm.auto import tqdm
 from torchrl_cvae.data import TRANSITION_KEYS, branched_rollout, rollout_length, sample_mixed
 from torchrl_cvae.record import MetricsCSV
 from torchrl_cvae.utils import load_checkpoint, save_checkpoint
+
+# tensordict 0.14 reads a deprecated dynamo flag whenever torch.compile traces a module: noise only.
+warnings.filterwarnings("ignore", message=".*inline_inbuilt_nn_modules is deprecated")
 
 
 def train(cfg: DictConfig) -> str:

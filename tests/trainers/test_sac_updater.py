@@ -188,7 +188,8 @@ class TestSACUpdater:
             updater.update(make_batch())
         assert not [w for w in caught if "target" in str(w.message).lower()]
 
-    def test_matches_hand_written_reference(self):
+    def test_matches_hand_written_reference(self, monkeypatch):
+        monkeypatch.syspath_prepend(str(BENCHMARK.parent))  # the benchmark imports _report
         spec = importlib.util.spec_from_file_location("sac_update_throughput", BENCHMARK)
         bench = importlib.util.module_from_spec(spec)
         spec.loader.exec_module(bench)

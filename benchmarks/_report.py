@@ -1,0 +1,37 @@
+"""What every benchmark writes beside its numbers: the machine, and an atomic JSON file."""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+from typing import Any
+
+import tensordict
+import torch
+import torchrl
+
+
+def machine_info() -> dict[str, Any]:
+    """Platform, CPU, thread count and library versions of this process."""
+    return {
+        "platform": platform.platform(),
+        "processor": platform.processor(),
+        "cpu_capability": torch.backends.cpu.get_cpu_capability(),
+        "cpu_count": os.cpu_count(),
+        "torch_threads": torch.get_num_threads(),
+        "python": platform.python_version(),
+        "torch": torch.__version__,
+        "torchrl": torchrl.__version__,
+        "tensordict": tensordict.__version__,
+    }
+
+
+def write_json(payload: dict[str, Any], path: str) -> None:
+    """Write ``payload`` to ``path`` through a temporary file and a rename (never half a file)."""
+    os.makedirs(os.path.dirname(path) or ".", exist_ok=True)
+    tmp = f"{path}.tmp"
+    with open(tmp, "w") as f:
+        json.dump(payload, f, indent=2)
+    os.replace(tmp, path)
+    print(f"wrote {path}")
