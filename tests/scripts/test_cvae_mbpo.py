@@ -150,12 +150,15 @@ def test_every_task_runs(tmp_path, task):
 
 
 @pytest.mark.slow
-def test_compiled_sac_updates_in_the_pipeline(tmp_path, recwarn):
+def test_compiled_sac_updates_in_the_pipeline_resume_exactly(tmp_path, recwarn):
     # compile=true is the default of the full config (the smoke preset turns it off)
     assert compose_default_compile() is True
-    cvae_mbpo.train(smoke_cfg(tmp_path / "run", "compile=true", "total_frames=200"))
-    frame = pd.read_csv(tmp_path / "run" / "metrics.csv")
-    assert frame["env_steps"].tolist() == [100, 200] and frame["sac/updates"].iloc[-1] == 110
+    cvae_mbpo.train(smoke_cfg(tmp_path / "full", "compile=true", "total_frames=300"))
+    cvae_mbpo.train(smoke_cfg(tmp_path / "split", "compile=true", "total_frames=200"))
+    cvae_mbpo.train(smoke_cfg(tmp_path / "split", "compile=true", "total_frames=300", "resume=true"))
+    full, split = csv_without_times(tmp_path / "full"), csv_without_times(tmp_path / "split")
+    assert full["env_steps"].tolist() == [100, 200, 300] and full["sac/updates"].iloc[-1] == 210
+    pd.testing.assert_frame_equal(full, split)
     assert not [w for w in recwarn if "torch.compile of the SAC loss failed" in str(w.message)]
 
 
