@@ -342,11 +342,30 @@ def restore_run_state(
     return dict(state["counters"])
 
 
+def _flat(tree: dict, prefix: str = "") -> dict[str, object]:
+    out: dict[str, object] = {}
+    for key, value in tree.items():
+        if isinstance(value, dict):
+            out |= _flat(value, f"{prefix}{key}.")
+        else:
+            out[f"{prefix}{key}"] = value
+    return out
+
+
 def check_resume_config(saved: DictConfig, current: DictConfig) -> None:
     """A resumed run must use the config it started with (``total_frames`` may grow)."""
     ignore = {"resume", "total_frames", "progress"}
-    a = {k: v for k, v in OmegaConf.to_container(saved, resolve=True).items() if k not in ignore}
-    b = {k: v for k, v in OmegaConf.to_container(current, resolve=True).items() if k not in ignore}
-    changed = sorted(k for k in set(a) | set(b) if a.get(k) != b.get(k))
+    a = _flat(OmegaConf.to_container(saved, resolve=True))
+    b = _flat(OmegaConf.to_container(current, resolve=True))
+    missing = object()
+    changed = sorted(
+        k for k in set(a) | set(b) if k not in ignore and a.get(k, missing) != b.get(k, missing)
+    )
     if changed:
-        raise ValueError(f"resume: the config differs from the saved run's in {changed}.")
+        shown = ", ".join(
+            f"{k}={b.get(k, '<absent>')!r} (saved: {a.get(k, '<absent>')!r})" for k in changed
+        )
+        raise ValueError(
+            f"resume: the config differs from the saved run's: {shown}. Resume with the saved "
+            "values (override them on the command line) or start a new run_dir."
+        )

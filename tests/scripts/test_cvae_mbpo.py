@@ -93,8 +93,12 @@ def test_resume_equals_uninterrupted(tmp_path):
 
 def test_resume_with_another_config_is_refused(tmp_path):
     cvae_mbpo.train(smoke_cfg(tmp_path / "run", "total_frames=100"))
-    with pytest.raises(ValueError, match=r"differs from the saved run's in \['sac'\]"):
+    with pytest.raises(
+        ValueError, match=r"differs from the saved run's: sac.lr=0.1 \(saved: 0.0003\)"
+    ):
         cvae_mbpo.train(smoke_cfg(tmp_path / "run", "resume=true", "sac.lr=0.1"))
+    with pytest.raises(ValueError, match=r"compile=True \(saved: False\)\. Resume with the saved"):
+        cvae_mbpo.train(smoke_cfg(tmp_path / "run", "resume=true", "compile=true"))
 
 
 def test_non_finite_updates_stop_the_run(tmp_path, monkeypatch):
@@ -155,7 +159,9 @@ def test_compiled_sac_updates_in_the_pipeline_resume_exactly(tmp_path, recwarn):
     assert compose_default_compile() is True
     cvae_mbpo.train(smoke_cfg(tmp_path / "full", "compile=true", "total_frames=300"))
     cvae_mbpo.train(smoke_cfg(tmp_path / "split", "compile=true", "total_frames=200"))
-    cvae_mbpo.train(smoke_cfg(tmp_path / "split", "compile=true", "total_frames=300", "resume=true"))
+    cvae_mbpo.train(
+        smoke_cfg(tmp_path / "split", "compile=true", "total_frames=300", "resume=true")
+    )
     full, split = csv_without_times(tmp_path / "full"), csv_without_times(tmp_path / "split")
     assert full["env_steps"].tolist() == [100, 200, 300] and full["sac/updates"].iloc[-1] == 210
     pd.testing.assert_frame_equal(full, split)
