@@ -3,7 +3,7 @@
 Times, eager and compiled with inductor, a few elementwise ops on a ``2 x 256 x 256`` float tensor
 (the size of a twin-critic hidden layer at batch 256). On this 2-core AVX-512 CPU with torch
 2.13, any compiled kernel that writes a ``bool`` tensor (``x <= 0``, the ReLU mask that
-AOTAutograd's default min-cut partitioner saves for the backward) is about 20x slower than
+AOTAutograd's default min-cut partitioner saves for the backward) is about 25x slower than
 eager, while float outputs are as fast as eager. Results go to a JSON file.
 
     python benchmarks/inductor_mask_store.py [--threads N] [--out benchmarks/results/inductor_mask_store.json]

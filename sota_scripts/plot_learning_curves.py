@@ -4,7 +4,7 @@
         --out results/inverted_pendulum_cvae_mbpo.png [--threshold 140]
 
 Reads ``<dir>/seed*/metrics.csv``, prints a per-seed and mean summary (the first env step at which
-the mean eval return reaches ``--threshold``), writes the PNG and a ``summary.json`` beside it.
+the mean eval return reaches ``--threshold``), writes the PNG and ``<out stem>_summary.json`` beside it.
 """
 
 from __future__ import annotations

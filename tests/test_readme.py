@@ -21,5 +21,8 @@ def test_readme_python_blocks_run(capsys):
 
 
 def test_readme_test_command_is_what_ci_runs():
-    ci = (README.parent / ".ci" / "run").read_text()
-    assert "bash scripts/test.sh" in README.read_text() and "bash scripts/test.sh" in ci
+    ci = (README.parent / ".ci" / "run").read_text().splitlines()
+    commands = [line for line in ci if line.strip() and not line.lstrip().startswith("#")]
+    # set -euo pipefail; cd to the repo root; then exactly the README's command, no extra flags
+    assert commands[-1].strip() == "bash scripts/test.sh"
+    assert "bash scripts/test.sh     # set-up + the test suite (what CI runs)" in README.read_text()
