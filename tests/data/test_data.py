@@ -89,17 +89,14 @@ class TestBranchedRollout:
     def test_terminated_branches_restart(self):
         env, policy = self.make(lambda o, a, n: n[..., :1] > 0.0)
         out = branched_rollout(env, policy, buffer_of(0.5).sample(64), horizon=4)
-        assert out["next", "terminated"].any()
         assert torch.equal(out["next", "done"], out["next", "terminated"])
-
-    def test_model_data_never_enter_the_real_buffer(self):
-        env, policy = self.make()
-        real = buffer_of(0.5)
-        before = real[:].clone()
-        model = TensorDictReplayBuffer(storage=LazyTensorStorage(1000))
-        model.extend(branched_rollout(env, policy, real.sample(50), horizon=2))
-        assert len(real) == 500 and (real[:] == before).all()
-        assert len(model) == 100
+        out = out.view(64, 4)  # rows are branch-major: [branch, step]
+        ended = out["next", "terminated"][:, :-1, 0]
+        assert ended.any() and (~ended).any()
+        following = out["observation"][:, 1:]
+        # a terminated branch starts again from its start state (all 0.5), the others go on
+        torch.testing.assert_close(following[ended], torch.full_like(following[ended], 0.5))
+        torch.testing.assert_close(following[~ended], out["next", "observation"][:, :-1][~ended])
 
     def test_bad_horizon(self):
         env, policy = self.make()

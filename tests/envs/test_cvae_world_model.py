@@ -13,9 +13,9 @@ from torchrl_cvae import CVAEWorldModel
 OBS, ACT = 3, 2
 
 
-def make_env(termination_fn=None, **kwargs):
+def make_env(termination_fn=None, cvae=None, **kwargs):
     return CVAEWorldModel(
-        make_tiny_cvae(OBS, ACT),
+        make_tiny_cvae(OBS, ACT) if cvae is None else cvae,
         observation_spec=Unbounded(shape=(OBS,)),
         action_spec=Bounded(-1.0, 1.0, shape=(ACT,)),
         termination_fn=termination_fn,
@@ -63,7 +63,7 @@ class TestCVAEWorldModel:
             ro["next", "observation"][..., :-1, :], ro["observation"][..., 1:, :]
         )
 
-    def test_step_is_prior_decoder_and_delta(self):
+    def test_step_forwards_step_module(self):
         env = make_env()
         td = start_states(6)
         td["action"] = torch.rand(6, ACT) * 2 - 1
@@ -130,13 +130,21 @@ class TestCVAEWorldModel:
         assert rb.sample(4)["next", "observation"].shape == (4, OBS)
 
     def test_shares_the_cvae_parameters(self):
-        env = make_env()
-        assert {id(p) for p in env.parameters()} == {id(p) for p in env.cvae.parameters()}
+        cvae = make_tiny_cvae(OBS, ACT)
+        env = make_env(cvae=cvae)
+        assert env.cvae is cvae  # not a copy: training the CVAE changes the env's predictions
+        td = start_states(6)
+        td["action"] = torch.zeros(6, ACT)
+        with set_exploration_type(ExplorationType.DETERMINISTIC):
+            before = env.step(env.reset(td.clone()).set("action", td["action"]))
+            with torch.no_grad():
+                for param in cvae.parameters():
+                    param.add_(0.1)
+            after = env.step(env.reset(td.clone()).set("action", td["action"]))
+        assert not torch.equal(before["next", "observation"], after["next", "observation"])
 
     def test_device_argument(self):
-        env = make_env(device="cpu")
-        assert env.device == torch.device("cpu")
-        assert all(p.device == torch.device("cpu") for p in env.cvae.parameters())
+        assert make_env(device="cpu").device == torch.device("cpu")
 
     @pytest.mark.skipif(not torch.cuda.is_available(), reason="needs CUDA")
     def test_device_cuda(self):

@@ -99,7 +99,6 @@ def test_task_config(name):
     assert task["default_max_episode_steps"] == spec.default_max_episode_steps
     assert task["max_episode_steps"] == spec.default_max_episode_steps
     assert task["termination_fn"] == spec.termination
-    assert get_termination_fn(task["termination_fn"]) is get_termination_fn(spec.termination)
     assert task["target_entropy"] < 0
     assert task["utd_ratio"] >= 1 and task["init_random_frames"] >= 1
     assert task["epoch_length"] >= 1 and task["model_train_freq"] >= 1

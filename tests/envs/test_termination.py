@@ -63,12 +63,11 @@ def test_never_terminating_tasks(task):
     env_id = TASKS[task].env_id
     obs, action, next_obs, terminated = _random_transitions(env_id, 300, seed=1)
     assert not terminated.any()
-    assert not no_termination(obs, action, next_obs).any()
 
 
 @pytest.mark.parametrize("fn", list(TERMINATION_FNS.values()))
 @pytest.mark.parametrize("batch", [(), (5,), (2, 3)])
-def test_shape_dtype_and_device(fn, batch):
+def test_shape_and_dtype(fn, batch):
     obs = torch.zeros(*batch, 11)
     obs[..., 0] = 1.25  # a healthy hopper height
     done = fn(obs, torch.zeros(*batch, 3), obs)

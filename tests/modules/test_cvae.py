@@ -72,9 +72,10 @@ class TestCVAE:
     def test_state_dict_lists_each_parameter_once_and_round_trips(self):
         a, b = make_tiny_cvae(), make_tiny_cvae()
         a.fit_normalizers(make_transitions((50,)))
-        keys = list(a.state_dict())
-        assert len(keys) == len(set(keys))
-        assert not any(k.startswith("_") for k in keys)
+        state = a.state_dict()
+        # each tensor under one name only (no module registered twice under two paths)
+        assert len({v.data_ptr() for v in state.values()}) == len(state)
+        assert not any(k.startswith("_") for k in state)
         b.load_state_dict(a.state_dict())
         td = make_transitions((5,)).exclude("next")
         with set_exploration_type(ExplorationType.DETERMINISTIC):

@@ -135,7 +135,7 @@ class TestSACUpdater:
             assert int(metrics["skipped"]) == 1
             assert (updater.skipped_updates, updater.consecutive_skips) == (count, count)
         assert_same(before, snapshot(updater))
-        assert optim_before["state"] == {} or optim_before == updater.optimizer.state_dict()
+        assert optim_before["state"] == {} and updater.optimizer.state_dict()["state"] == {}
         assert all(p.grad is None for p in updater.loss_module.parameters())
         assert int(updater.update(make_batch())["skipped"]) == 0
         assert (updater.skipped_updates, updater.consecutive_skips) == (2, 0)
@@ -143,10 +143,11 @@ class TestSACUpdater:
 
     def test_nonfinite_gradient_is_skipped(self):
         updater = make_updater()
-        bad = make_batch()
-        bad["observation"][0, 0] = float("inf")  # inf input -> nan activations and gradients
+        weight = next(iter(updater.loss_module.qvalue_network_params.values(True, True)))
+        weight.register_hook(lambda grad: grad * float("inf"))  # finite loss, inf gradient
         before = snapshot(updater)
-        assert int(updater.update(bad)["skipped"]) == 1
+        metrics = updater.update(make_batch())
+        assert int(metrics["skipped"]) == 1 and torch.isfinite(metrics["loss_qvalue"])
         assert_same(before, snapshot(updater))
 
     def test_same_seed_same_parameters(self):
