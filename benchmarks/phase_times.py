@@ -9,25 +9,24 @@ import argparse
 
 import pandas as pd
 
-PHASES = ("env", "model_train", "rollout", "adapt", "sac", "eval")
-
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("csv")
     args = parser.parse_args()
     frame = pd.read_csv(args.csv)
+    phases = [c.removeprefix("time/") for c in frame.columns if c.startswith("time/")]
     steps = int(frame["env_steps"].iloc[-1])
     wall = float(frame["wall_time"].iloc[-1])
     print(
         f"{args.csv}: {steps} env steps, {wall:.1f} s wall time, {wall / steps * 1000:.1f} ms per env step"
     )
-    for phase in PHASES:
+    for phase in phases:
         seconds = float(frame[f"time/{phase}"].sum())
         print(
             f"  {phase:12s} {seconds:8.1f} s  {seconds / steps * 1000:7.2f} ms/step  {seconds / wall:6.1%}"
         )
-    other = wall - sum(float(frame[f"time/{p}"].sum()) for p in PHASES)
+    other = wall - sum(float(frame[f"time/{p}"].sum()) for p in phases)
     print(
         f"  {'other':12s} {other:8.1f} s  {other / steps * 1000:7.2f} ms/step  {other / wall:6.1%}"
     )

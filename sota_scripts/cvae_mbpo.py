@@ -40,7 +40,13 @@ from mbpo_utils import (
 from omegaconf import DictConfig, OmegaConf
 from tqdm.auto import tqdm
 
-from torchrl_cvae.data import TRANSITION_KEYS, branched_rollout, rollout_length, sample_mixed
+from torchrl_cvae.data import (
+    TRANSITION_KEYS,
+    branched_rollout,
+    drop_nonfinite,
+    rollout_length,
+    sample_mixed,
+)
 from torchrl_cvae.record import MetricsCSV
 from torchrl_cvae.utils import load_checkpoint, save_checkpoint
 
@@ -127,17 +133,16 @@ def train(cfg: DictConfig) -> str:
 
         if cadence.should_train_model(env_steps):
             # Model-training round (§4 steps 1-4) on all real data.
+            real = real_rb[:]  # all real transitions, for training and for adaptation
             with timer("model_train"):
-                model_metrics = model_trainer.train(real_rb[:])
+                model_metrics = model_trainer.train(real)
             # Branched rollouts of k steps from real start states -> model buffer (D_model).
             with timer("rollout"):
                 k = rollout_length(epoch, cfg.rollout.schedule)
                 fake = branched_rollout(model_env, actor, real_rb.sample(cfg.rollout.batch_size), k)
-                finite = torch.isfinite(fake["next", "observation"]).all(-1) & torch.isfinite(
-                    fake["next", "reward"]
-                ).all(-1)
-                counters["nonfinite_predictions"] += int((~finite).sum())
-                model_rb.extend(fake[finite])
+                fake, dropped = drop_nonfinite(fake)
+                counters["nonfinite_predictions"] += dropped
+                model_rb.extend(fake)
             model_metrics["rollout_length"] = k
             counters["model_rounds"] += 1
             # MMD adaptation (§4 step 5, eq. 10): prior features of simulated (s, a) -> real.
@@ -146,7 +151,7 @@ def train(cfg: DictConfig) -> str:
                 with timer("adapt"):
                     model_metrics.update(
                         model_trainer.adapt(
-                            real_rb[:],
+                            real,
                             model_rb[:].select("observation", "action"),
                             steps=cfg.model.mmd.steps,
                         )

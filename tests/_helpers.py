@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import torch
+from hydra import compose, initialize_config_dir
+from omegaconf import DictConfig
 from tensordict import TensorDict
 
 from torchrl_cvae import CVAE
@@ -53,3 +57,10 @@ def run_script(script: str, *args: str, timeout: float = 600):
         text=True,
         timeout=timeout,
     )
+
+
+def compose_run_config(*overrides: str) -> DictConfig:
+    """The training script's Hydra config (``configs/cvae_mbpo.yaml``) with ``overrides``."""
+    config_dir = Path(__file__).resolve().parents[1] / "configs"
+    with initialize_config_dir(config_dir=str(config_dir), version_base="1.3"):
+        return compose(config_name="cvae_mbpo", overrides=list(overrides))

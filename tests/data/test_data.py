@@ -9,6 +9,7 @@ from torchrl_cvae import CVAEWorldModel
 from torchrl_cvae.data import (
     TRANSITION_KEYS,
     branched_rollout,
+    drop_nonfinite,
     rollout_length,
     sample_mixed,
     split_batch_size,
@@ -102,3 +103,14 @@ class TestBranchedRollout:
         env, policy = self.make()
         with pytest.raises(ValueError, match="horizon must be >= 1"):
             branched_rollout(env, policy, buffer_of(0.5).sample(4), horizon=0)
+
+
+def test_drop_nonfinite_keeps_finite_rows_in_order():
+    rows = buffer_of(0.5, n=6)[:]
+    rows["next", "observation"][1, 2] = float("nan")
+    rows["next", "reward"][4] = float("inf")
+    rows["observation"][5] = float("nan")  # only the model's predictions are checked
+    rows["action"] = torch.arange(6.0).unsqueeze(-1).expand(6, 2)
+    kept, dropped = drop_nonfinite(rows)
+    assert dropped == 2
+    assert kept["action"][:, 0].tolist() == [0.0, 2.0, 3.0, 5.0]

@@ -1,3 +1,4 @@
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -36,3 +37,10 @@ def test_errors(tmp_path):
         MetricsCSV(path, ["a", "b"])
     with pytest.raises(ValueError, match="cannot keep 3"):
         log.truncate(3)
+
+
+def test_numpy_floats_are_written_as_numbers(tmp_path):
+    log = MetricsCSV(str(tmp_path / "m.csv"), ["a", "b"])
+    log.write({"a": np.float64(1.5), "b": np.float32(0.25)})
+    assert pd.read_csv(tmp_path / "m.csv")["a"].tolist() == [1.5]
+    assert pd.read_csv(tmp_path / "m.csv")["b"].tolist() == [0.25]

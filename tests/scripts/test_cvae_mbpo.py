@@ -7,8 +7,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 import torch
-from _helpers import run_script
-from hydra import compose, initialize_config_dir
+from _helpers import compose_run_config, run_script
 
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "sota_scripts"))
@@ -19,11 +18,7 @@ from mbpo_utils import COLUMNS, TIME_COLUMNS  # noqa: E402
 
 
 def smoke_cfg(run_dir, *overrides):
-    with initialize_config_dir(config_dir=str(ROOT / "configs"), version_base="1.3"):
-        cfg = compose(
-            config_name="cvae_mbpo", overrides=["preset=smoke", f"run_dir={run_dir}", *overrides]
-        )
-    return validate(cfg)
+    return validate(compose_run_config("preset=smoke", f"run_dir={run_dir}", *overrides))
 
 
 def csv_without_times(run_dir):
@@ -112,7 +107,8 @@ def test_non_finite_updates_stop_the_run(tmp_path, monkeypatch):
     monkeypatch.setattr(cvae_mbpo, "sample_mixed", poisoned)
     with pytest.raises(FloatingPointError, match="20 SAC updates in a row had non-finite"):
         cvae_mbpo.train(smoke_cfg(tmp_path / "run", "max_consecutive_nonfinite=20"))
-    # the checkpoint of the last finite state (epoch 1, before any SAC update) is intact
+    # the last checkpoint (epoch 1, 100 env steps: written after the first 10 skipped updates,
+    # before the 20th stopped the run) is intact and holds only finite values
     state = torch.load(tmp_path / "run" / "checkpoint.pt", weights_only=False)
     assert state["counters"]["env_steps"] == 100
 
@@ -155,8 +151,6 @@ def test_every_task_runs(tmp_path, task):
 
 @pytest.mark.slow
 def test_compiled_sac_updates_in_the_pipeline_resume_exactly(tmp_path, recwarn):
-    # compile=true is the default of the full config (the smoke preset turns it off)
-    assert compose_default_compile() is True
     cvae_mbpo.train(smoke_cfg(tmp_path / "full", "compile=true", "total_frames=300"))
     cvae_mbpo.train(smoke_cfg(tmp_path / "split", "compile=true", "total_frames=200"))
     cvae_mbpo.train(
@@ -166,8 +160,3 @@ def test_compiled_sac_updates_in_the_pipeline_resume_exactly(tmp_path, recwarn):
     assert full["env_steps"].tolist() == [100, 200, 300] and full["sac/updates"].iloc[-1] == 210
     pd.testing.assert_frame_equal(full, split)
     assert not [w for w in recwarn if "torch.compile of the SAC loss failed" in str(w.message)]
-
-
-def compose_default_compile():
-    with initialize_config_dir(config_dir=str(ROOT / "configs"), version_base="1.3"):
-        return validate(compose(config_name="cvae_mbpo")).compile

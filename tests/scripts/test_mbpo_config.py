@@ -4,7 +4,7 @@ import sys
 from pathlib import Path
 
 import pytest
-from hydra import compose, initialize_config_dir
+from _helpers import compose_run_config as composed
 from omegaconf import OmegaConf
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -13,11 +13,6 @@ sys.path.insert(0, str(ROOT / "sota_scripts"))
 from mbpo_config import ConfigError, validate  # noqa: E402
 
 TASKS = sorted(p.stem for p in (ROOT / "configs" / "task").glob("*.yaml"))
-
-
-def composed(*overrides):
-    with initialize_config_dir(config_dir=str(ROOT / "configs"), version_base="1.3"):
-        return compose(config_name="cvae_mbpo", overrides=list(overrides))
 
 
 @pytest.mark.parametrize("task", TASKS)
@@ -38,6 +33,7 @@ def test_defaults_are_the_papers_inverted_pendulum():
         "cvae_mbpo",
     )
     assert cfg.rollout.schedule == [1, 15, 1, 1] and cfg.sac.real_ratio == 0.05
+    assert cfg.compile is True  # the smoke preset turns it off
 
 
 def test_ablation_switches_adaptation_off():

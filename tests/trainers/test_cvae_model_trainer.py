@@ -146,8 +146,10 @@ class TestCVAEModelTrainer:
             KeyError, match=r"CVAEModelTrainer.train: missing key \('next', 'reward'\)"
         ):
             trainer.train(make_transitions((100,)).exclude(("next", "reward")))
-        with pytest.raises(ValueError, match="at least 10 transitions"):
+        with pytest.raises(ValueError, match="at least 2 hold-out and 2 training transitions"):
             trainer.train(make_transitions((5,)))
+        with pytest.raises(ValueError, match="max_holdout must be >= 2, got 1"):
+            CVAEModelTrainer(make_tiny_cvae(), max_holdout=1)
         with pytest.raises(ValueError, match="early_stopping_metric must be 'mse' or 'loss'"):
             CVAEModelTrainer(make_tiny_cvae(), early_stopping_metric="nll")
         with pytest.raises(ValueError, match="holdout_ratio"):

@@ -35,7 +35,8 @@ class CVAEWorldModel(LearnedModelEnv):
         termination_fn: ``fn(s, a, s') -> bool [*batch, 1]``. Default: never terminates.
         device: where the env and the model live. Default: the CVAE's device. The CVAE is moved there.
         batch_size: a fixed batch size, or ``None`` (default) for any batch.
-        validate_inputs: check keys, shapes, dtypes and finiteness. Default: ``True``.
+        validate_inputs: check keys, shapes, dtypes and finiteness of each step's inputs (start
+            states are always checked). Default: ``True``.
 
     Examples:
         >>> from tensordict import TensorDict
@@ -70,7 +71,8 @@ class CVAEWorldModel(LearnedModelEnv):
             cvae.action_dim,
         ):
             raise ValueError(
-                f"specs ([{observation_spec.shape}], [{action_spec.shape}]) do not match the CVAE "
+                f"specs (observation {list(observation_spec.shape)}, action "
+                f"{list(action_spec.shape)}) do not match the CVAE "
                 f"(observation_dim={cvae.observation_dim}, action_dim={cvae.action_dim})."
             )
         super().__init__(

@@ -31,7 +31,8 @@ class LearnedModelEnv(ModelBasedEnvBase):
     other branches continue. Every step of such a rollout is a valid model transition.
 
     Inputs are checked (key, shape, dtype, finiteness) and wrong ones raise with the expected and the
-    actual value; ``validate_inputs=False`` skips the checks on hot paths.
+    actual value; ``validate_inputs=False`` skips the per-step checks on hot paths (the start states
+    given to reset, once per rollout, are always checked).
     """
 
     def __init__(
@@ -144,8 +145,9 @@ class LearnedModelEnv(ModelBasedEnvBase):
 
     # ------------------------------------------------------------------------------------ step
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
-        obs = tensordict.get(self._observation_key)
-        if self.validate_inputs:
+        if not self.validate_inputs:
+            obs = tensordict.get(self._observation_key)
+        else:
             where = f"{type(self).__name__}.step"
             obs = check_tensor(
                 tensordict,

@@ -1,6 +1,6 @@
 """The conditional VAE: encoder q(z|s,a,Δs,r), prior p(z|s,a), decoder p(Δs,r|z,s,a) as TensorDictModules.
 
-Tensordict key schema (all keys below are written by the modules of :class:`CVAE`):
+Tensordict key schema (the inputs it reads and the keys its modules write):
 
 ===============================  ==========================================================
 key                              meaning
@@ -65,8 +65,13 @@ class _ConditionBuilder(nn.Module):
         super().__init__()
         self.normalizer = normalizer
 
+    @staticmethod
+    def raw(observation: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        """y = [s, a] before standardisation (what the normaliser is fitted on)."""
+        return torch.cat([observation, action], dim=-1)
+
     def forward(self, observation: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
-        return self.normalizer(torch.cat([observation, action], dim=-1))
+        return self.normalizer(self.raw(observation, action))
 
 
 class _TargetBuilder(nn.Module):
@@ -74,10 +79,17 @@ class _TargetBuilder(nn.Module):
         super().__init__()
         self.normalizer = normalizer
 
+    @staticmethod
+    def raw(
+        observation: torch.Tensor, next_observation: torch.Tensor, reward: torch.Tensor
+    ) -> torch.Tensor:
+        """x = [Δs, r] before standardisation (what the normaliser is fitted on)."""
+        return torch.cat([next_observation - observation, reward], dim=-1)
+
     def forward(
         self, observation: torch.Tensor, next_observation: torch.Tensor, reward: torch.Tensor
     ) -> torch.Tensor:
-        return self.normalizer(torch.cat([next_observation - observation, reward], dim=-1))
+        return self.normalizer(self.raw(observation, next_observation, reward))
 
 
 class _PredictionDecoder(nn.Module):
@@ -240,9 +252,14 @@ class CVAE(TensorDictModuleBase):
     def fit_normalizers(self, tensordict: TensorDictBase) -> None:
         """Refit both normalisers on a batch of real transitions (method.md §4, step 1)."""
         obs = tensordict.get(self.observation_key)
-        self.condition_normalizer.fit(torch.cat([obs, tensordict.get(self.action_key)], dim=-1))
-        delta = tensordict.get(self.next_observation_key) - obs
-        self.target_normalizer.fit(torch.cat([delta, tensordict.get(self.reward_key)], dim=-1))
+        self.condition_normalizer.fit(
+            self.condition.module.raw(obs, tensordict.get(self.action_key))
+        )
+        self.target_normalizer.fit(
+            self.target.module.raw(
+                obs, tensordict.get(self.next_observation_key), tensordict.get(self.reward_key)
+            )
+        )
 
     def decoder_bound_penalty(self) -> torch.Tensor:
         """MBPO's log-variance bound penalty of the decoder head."""

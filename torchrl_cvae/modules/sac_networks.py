@@ -15,7 +15,6 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 from tensordict.nn import InteractionType, NormalParamExtractor, TensorDictModule
-from tensordict.utils import NestedKey
 from torch import nn
 from torchrl.data import TensorSpec
 from torchrl.modules import MLP, ProbabilisticActor, TanhNormal, ValueOperator
@@ -30,7 +29,6 @@ def make_sac_actor(
     num_cells: Sequence[int] = (256, 256),
     activation_class: type[nn.Module] = nn.ReLU,
     scale_lb: float = 1e-4,
-    observation_key: NestedKey = "observation",
 ) -> ProbabilisticActor:
     """Build a squashed-Gaussian SAC policy ``observation -> action``.
 
@@ -50,7 +48,6 @@ def make_sac_actor(
         num_cells: hidden layer widths. Default: ``(256, 256)``.
         activation_class: hidden activation. Default: :class:`torch.nn.ReLU`.
         scale_lb: lower bound of the Normal scale. Default: ``1e-4``.
-        observation_key: key the actor reads. Default: ``"observation"``.
 
     Returns:
         A :class:`~torchrl.modules.ProbabilisticActor` writing ``loc``, ``scale`` and ``action``.
@@ -81,7 +78,7 @@ def make_sac_actor(
         ),
         NormalParamExtractor(scale_mapping="biased_softplus_1.0", scale_lb=scale_lb),
     )
-    module = TensorDictModule(net, in_keys=[observation_key], out_keys=["loc", "scale"])
+    module = TensorDictModule(net, in_keys=["observation"], out_keys=["loc", "scale"])
     return ProbabilisticActor(
         module,
         in_keys=["loc", "scale"],

@@ -93,17 +93,15 @@ class CVAELossBase(LossModule):
         return out
 
     def _decoder_nll(
-        self,
-        td: TensorDictBase,
-        latent_loc: torch.Tensor,
-        latent_scale: torch.Tensor,
-        num_samples: int,
-    ) -> tuple[torch.Tensor, torch.Tensor]:
+        self, td: TensorDictBase, latent_loc: torch.Tensor, latent_scale: torch.Tensor
+    ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
         """−(1/n) Σ_i log p_φ(x | z_i, y) with z_i = μ + σ·ε_i (reparameterised, eqs. 7 and 9).
 
-        ``td`` holds the condition and target; returns the NLL ``[*batch]`` and the decoder means
-        ``[n, *batch, target_dim]``.
+        ``td`` holds the condition and target; ``n`` is ``self.num_samples``. Returns the NLL
+        ``[*batch]`` and the decoder outputs both losses report: ``loss_bounds`` (the weighted
+        log-variance bound penalty) and the detached ``mse`` of the decoder means.
         """
+        num_samples = self.num_samples
         eps = torch.randn(
             (num_samples, *latent_loc.shape), dtype=latent_loc.dtype, device=latent_loc.device
         )
@@ -111,7 +109,11 @@ class CVAELossBase(LossModule):
         dec_loc, dec_scale = self.cvae.decoder.module(
             latent_loc + latent_scale * eps, condition.expand(num_samples, *condition.shape)
         )
-        return gaussian_nll(td.get(TARGET_KEY), dec_loc, dec_scale).mean(0), dec_loc
+        target = td.get(TARGET_KEY)
+        return gaussian_nll(target, dec_loc, dec_scale).mean(0), {
+            "loss_bounds": self.bound_coeff * self.cvae.decoder_bound_penalty(),
+            "mse": (dec_loc.detach() - target).pow(2).mean(),
+        }
 
     def _reduce(self, value: torch.Tensor, tensordict: TensorDictBase) -> torch.Tensor:
         return self._reduce_loss(

@@ -11,7 +11,6 @@ from torchrl_cvae.modules.cvae import (
     POSTERIOR_SCALE,
     PRIOR_LOC,
     PRIOR_SCALE,
-    TARGET_KEY,
 )
 from torchrl_cvae.objectives._cvae_loss import CVAELossBase
 from torchrl_cvae.objectives.functional import gaussian_kl
@@ -39,7 +38,7 @@ class ELBOLoss(CVAELossBase):
         reduction: ``"mean"``, ``"sum"`` or ``"none"``. Default: ``"mean"``.
 
     Output keys: ``loss_reconstruction``, ``loss_kl``, ``loss_bounds`` (summed by the caller) and the
-    detached diagnostics ``kl``, ``nll``, ``elbo`` (= −(nll + kl), per transition), ``mse`` (squared
+    detached batch means ``kl``, ``nll``, ``elbo`` (= −(nll + kl)), ``mse`` (squared
     error of the decoder mean, standardised units), ``posterior_scale``, ``prior_scale``.
 
     Examples:
@@ -92,18 +91,17 @@ class ELBOLoss(CVAELossBase):
         post_loc, post_scale = td.get(POSTERIOR_LOC), td.get(POSTERIOR_SCALE)
         kl = gaussian_kl(post_loc, post_scale, td.get(PRIOR_LOC), td.get(PRIOR_SCALE))
 
-        nll, dec_loc = self._decoder_nll(td, post_loc, post_scale, self.num_samples)
+        nll, decoder_terms = self._decoder_nll(td, post_loc, post_scale)
 
         loss_reconstruction = self._reduce(nll, tensordict)
         loss_kl = self.kl_coeff * self._reduce(kl, tensordict)
         out = TensorDict(
             loss_reconstruction=loss_reconstruction,
             loss_kl=loss_kl,
-            loss_bounds=self.bound_coeff * cvae.decoder_bound_penalty(),
+            **decoder_terms,
             kl=kl.detach().mean(),
             nll=nll.detach().mean(),
             elbo=-(nll + kl).detach().mean(),
-            mse=(dec_loc.detach() - td.get(TARGET_KEY)).pow(2).mean(),
             posterior_scale=post_scale.detach().mean(),
             prior_scale=td.get(PRIOR_SCALE).detach().mean(),
         )

@@ -9,7 +9,7 @@ from typing import Literal
 import torch
 from tensordict import TensorDict, TensorDictBase
 from tensordict.nn import dispatch
-from tensordict.utils import NestedKey
+from tensordict.utils import NestedKey, unravel_key
 
 from torchrl_cvae._utils import MissingKeyError
 from torchrl_cvae.modules.cvae import CVAE, POSTERIOR_LOC, POSTERIOR_SCALE, PRIOR_LOC, PRIOR_SCALE
@@ -98,9 +98,9 @@ class MMDLoss(CVAELossBase):
     def in_keys(self) -> list[NestedKey]:
         keys = self.tensor_keys
         return [
-            *(_join(keys.real, k) for k in super().in_keys),
-            _join(keys.model, keys.observation),
-            _join(keys.model, keys.action),
+            *(unravel_key((keys.real, k)) for k in super().in_keys),
+            unravel_key((keys.model, keys.observation)),
+            unravel_key((keys.model, keys.action)),
         ]
 
     @property
@@ -134,8 +134,3 @@ class MMDLoss(CVAELossBase):
         out = TensorDict(loss_mmd=self.coeff * mmd, mmd=mmd.detach())
         self._clear_weakrefs(tensordict, out)
         return out
-
-
-def _join(prefix: NestedKey, key: NestedKey) -> tuple[str, ...]:
-    as_tuple = lambda k: (k,) if isinstance(k, str) else tuple(k)  # noqa: E731
-    return as_tuple(prefix) + as_tuple(key)

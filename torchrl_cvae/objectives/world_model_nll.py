@@ -5,7 +5,7 @@ from __future__ import annotations
 from tensordict import TensorDict, TensorDictBase
 from tensordict.nn import dispatch
 
-from torchrl_cvae.modules.cvae import CVAE, PRIOR_LOC, PRIOR_SCALE, TARGET_KEY
+from torchrl_cvae.modules.cvae import CVAE, PRIOR_LOC, PRIOR_SCALE
 from torchrl_cvae.objectives._cvae_loss import CVAELossBase
 
 
@@ -65,15 +65,11 @@ class WorldModelNLLLoss(CVAELossBase):
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         cvae = self.cvae
         td = cvae.prior(cvae.target(cvae.condition(self._inputs(tensordict))))
-        nll, dec_loc = self._decoder_nll(
-            td, td.get(PRIOR_LOC), td.get(PRIOR_SCALE), self.num_samples
-        )
-        target = td.get(TARGET_KEY)
+        nll, decoder_terms = self._decoder_nll(td, td.get(PRIOR_LOC), td.get(PRIOR_SCALE))
         out = TensorDict(
             loss_nll=self.coeff * self._reduce(nll, tensordict),
-            loss_bounds=self.bound_coeff * cvae.decoder_bound_penalty(),
+            **decoder_terms,
             nll=nll.detach().mean(),
-            mse=(dec_loc.detach() - target).pow(2).mean(),
         )
         self._clear_weakrefs(tensordict, out)
         return out

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import csv
-import math
 import os
 from collections.abc import Mapping, Sequence
 
@@ -63,12 +62,14 @@ class MetricsCSV:
     def truncate(self, rows: int) -> None:
         """Keep the header and the first ``rows`` rows."""
         with open(self.path, newline="") as f:
-            lines = f.readlines()
-        if rows > len(lines) - 1:
-            raise ValueError(f"{self.path} has {len(lines) - 1} rows, cannot keep {rows}.")
+            records = list(csv.reader(f))  # counted as csv records, like _count_rows
+        if rows > len(records) - 1:
+            raise ValueError(f"{self.path} has {len(records) - 1} rows, cannot keep {rows}.")
         tmp = self.path + ".tmp"
         with open(tmp, "w", newline="") as f:
-            f.writelines(lines[: rows + 1])
+            csv.writer(f).writerows(records[: rows + 1])
+            f.flush()
+            os.fsync(f.fileno())  # as write() does: the kept rows survive a crash
         os.replace(tmp, self.path)
         self.rows = rows
 
@@ -78,8 +79,5 @@ class MetricsCSV:
 
 
 def _format(value) -> str:
-    if value is None:
-        return ""
-    if isinstance(value, float) and math.isnan(value):
-        return "nan"
-    return repr(value) if isinstance(value, float) else str(value)
+    # str, not repr: numpy floats are float subclasses whose repr is "np.float64(1.5)"
+    return "" if value is None else str(value)

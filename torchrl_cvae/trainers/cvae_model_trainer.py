@@ -97,8 +97,10 @@ class CVAEModelTrainer:
             )
         if not 0.0 < holdout_ratio < 1.0:
             raise ValueError(f"holdout_ratio must be in (0, 1), got {holdout_ratio}.")
+        if max_holdout < 2:  # the hold-out metrics need two transitions
+            raise ValueError(f"max_holdout must be >= 2, got {max_holdout}.")
         for name, value in dict(
-            batch_size=batch_size, max_holdout=max_holdout, max_epochs=max_epochs, patience=patience
+            batch_size=batch_size, max_epochs=max_epochs, patience=patience
         ).items():
             if value < 1:
                 raise ValueError(f"{name} must be >= 1, got {value}.")
@@ -140,7 +142,11 @@ class CVAEModelTrainer:
         data = self._check_data(data, "train")
         n_holdout = min(int(self.holdout_ratio * data.shape[0]), self.max_holdout)
         if data.shape[0] - n_holdout < 2 or n_holdout < 2:
-            raise ValueError(f"train needs at least 10 transitions, got {data.shape[0]}.")
+            raise ValueError(
+                f"train needs at least 2 hold-out and 2 training transitions (holdout_ratio="
+                f"{self.holdout_ratio}, max_holdout={self.max_holdout}), got {data.shape[0]} "
+                "transitions in all."
+            )
         perm = torch.randperm(data.shape[0], device=data.device)
         holdout, train = data[perm[:n_holdout]], data[perm[n_holdout:]]
         self.cvae.fit_normalizers(train)
@@ -276,7 +282,7 @@ class CVAEModelTrainer:
     ) -> tuple[float, float]:
         best = self._holdout(loss_module, holdout, holdout_metric)
         best_state = copy.deepcopy(self.cvae.state_dict())
-        stale, epoch = 0, 0
+        stale = 0
         bar = tqdm(
             total=self.max_epochs, desc=f"model/{phase}", disable=not self.progress, leave=False
         )

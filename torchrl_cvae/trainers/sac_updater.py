@@ -188,7 +188,11 @@ class SACUpdater:
             fused=True,
         )
         self._params = [p for group in self.optimizer.param_groups for p in group["params"]]
-        self._collect_target_pairs()
+        online = dict(loss.qvalue_network_params.items(True, True))
+        target = dict(loss.target_qvalue_network_params.items(True, True))
+        # load_state_dict copies in place, so these stay the live tensors after a restore
+        self._online = [online[key].data for key in online]
+        self._target = [target[key].data for key in online]
         self.skipped_updates = 0
         self.consecutive_skips = 0
         self._loss_step = self._compute_loss
@@ -224,12 +228,6 @@ class SACUpdater:
             self._loss_step = self._compute_loss
         self._compile_checked = True
         return result
-
-    def _collect_target_pairs(self) -> None:
-        online = dict(self.loss_module.qvalue_network_params.items(True, True))
-        target = dict(self.loss_module.target_qvalue_network_params.items(True, True))
-        self._online = [online[key].data for key in online]
-        self._target = [target[key].data for key in online]
 
     def _compute_loss(
         self, batch: TensorDictBase
@@ -288,4 +286,3 @@ class SACUpdater:
         self.optimizer.load_state_dict(state_dict["optimizer"])
         self.skipped_updates = int(state_dict["skipped_updates"])
         self.consecutive_skips = int(state_dict["consecutive_skips"])
-        self._collect_target_pairs()

@@ -17,12 +17,10 @@ class NonFiniteStateError(RuntimeError):
 def _non_finite_paths(obj: Any, prefix: str = "") -> list[str]:
     if isinstance(obj, torch.Tensor):
         return [prefix] if obj.is_floating_point() and not torch.isfinite(obj).all() else []
-    if isinstance(obj, dict):
+    if hasattr(obj, "items") and hasattr(obj, "keys"):  # dicts and TensorDicts
         return [p for k, v in obj.items() for p in _non_finite_paths(v, f"{prefix}/{k}")]
     if isinstance(obj, (list, tuple)):
         return [p for i, v in enumerate(obj) for p in _non_finite_paths(v, f"{prefix}/{i}")]
-    if hasattr(obj, "items") and hasattr(obj, "keys"):  # TensorDict
-        return [p for k, v in obj.items() for p in _non_finite_paths(v, f"{prefix}/{k}")]
     return []
 
 
