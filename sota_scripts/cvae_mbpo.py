@@ -69,12 +69,23 @@ def train(cfg: DictConfig) -> str:
         os.path.join(run_dir, "config.yaml"),
         os.path.join(run_dir, "checkpoint.pt"),
     )
+    has_checkpoint = os.path.exists(ckpt_path)
     if cfg.resume:
+        if not has_checkpoint:  # killed before its first checkpoint, or never run there
+            raise FileNotFoundError(
+                f"resume=true, but {run_dir} has no checkpoint.pt to resume from; delete it or "
+                "choose another run_dir to start anew."
+            )
         check_resume_config(OmegaConf.load(config_path), cfg)
-    elif os.path.exists(ckpt_path) or os.path.exists(os.path.join(run_dir, "metrics.csv")):
+    elif has_checkpoint:
         raise FileExistsError(
             f"{run_dir} already holds a run; pass resume=true (or delete it, or choose another "
             "run_dir)."
+        )
+    elif os.path.exists(os.path.join(run_dir, "metrics.csv")):
+        raise FileExistsError(
+            f"{run_dir} holds the metrics of a run that stopped before its first checkpoint, so "
+            "there is nothing to resume; delete it or choose another run_dir."
         )
     OmegaConf.save(cfg, config_path)
     torch.manual_seed(cfg.seed)

@@ -86,6 +86,17 @@ def test_resume_equals_uninterrupted(tmp_path):
     pd.testing.assert_frame_equal(full, split)
 
 
+def test_a_run_without_checkpoint_says_how_to_go_on(tmp_path):
+    with pytest.raises(FileNotFoundError, match="has no checkpoint.pt to resume from"):
+        cvae_mbpo.train(smoke_cfg(tmp_path / "empty", "resume=true"))
+    (tmp_path / "early").mkdir()
+    (tmp_path / "early" / "metrics.csv").write_text("env_steps\n")  # killed before epoch 1
+    with pytest.raises(FileExistsError, match="stopped before its first checkpoint"):
+        cvae_mbpo.train(smoke_cfg(tmp_path / "early"))
+    with pytest.raises(FileNotFoundError, match="has no checkpoint.pt to resume from"):
+        cvae_mbpo.train(smoke_cfg(tmp_path / "early", "resume=true"))
+
+
 def test_resume_with_another_config_is_refused(tmp_path):
     cvae_mbpo.train(smoke_cfg(tmp_path / "run", "total_frames=100"))
     with pytest.raises(
