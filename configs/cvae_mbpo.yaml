@@ -23,6 +23,7 @@ checkpoint_every_epochs: 4    # also at the end; 0 = only at the end
 resume: false                 # continue the run found in run_dir
 run_dir: runs/${task.name}/${algorithm.name}/seed${seed}
 max_consecutive_nonfinite: 100  # non-finite SAC updates in a row before the run stops
+max_nonfinite_env_steps: 100  # real transitions with NaN/inf (dropped, counted) before it stops
 progress: true                # tqdm progress bar (false for sweeps)
 compile: true                 # torch.compile the SAC loss (inductor; eager if compilation fails)
 

@@ -25,7 +25,6 @@ from mbpo_utils import (
     SAC_METRICS,
     Cadence,
     PhaseTimer,
-    check_resume_config,
     evaluate,
     make_buffers,
     make_collector,
@@ -37,7 +36,8 @@ from mbpo_utils import (
     restore_run_state,
     run_state,
 )
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
+from run_dir import RunError, load_run_checkpoint, prepare_run_dir
 from tqdm.auto import tqdm
 
 from torchrl_cvae.data import (
@@ -48,7 +48,7 @@ from torchrl_cvae.data import (
     sample_mixed,
 )
 from torchrl_cvae.record import MetricsCSV
-from torchrl_cvae.utils import load_checkpoint, save_checkpoint
+from torchrl_cvae.utils import save_checkpoint
 
 # tensordict 0.14 reads a deprecated dynamo flag whenever torch.compile traces a module: noise only.
 warnings.filterwarnings("ignore", message=".*inline_inbuilt_nn_modules is deprecated")
@@ -63,31 +63,7 @@ def train(cfg: DictConfig) -> str:
         if cfg.device == "auto"
         else cfg.device
     )
-    run_dir = cfg.run_dir
-    os.makedirs(run_dir, exist_ok=True)
-    config_path, ckpt_path = (
-        os.path.join(run_dir, "config.yaml"),
-        os.path.join(run_dir, "checkpoint.pt"),
-    )
-    has_checkpoint = os.path.exists(ckpt_path)
-    if cfg.resume:
-        if not has_checkpoint:  # killed before its first checkpoint, or never run there
-            raise FileNotFoundError(
-                f"resume=true, but {run_dir} has no checkpoint.pt to resume from; delete it or "
-                "choose another run_dir to start anew."
-            )
-        check_resume_config(OmegaConf.load(config_path), cfg)
-    elif has_checkpoint:
-        raise FileExistsError(
-            f"{run_dir} already holds a run; pass resume=true (or delete it, or choose another "
-            "run_dir)."
-        )
-    elif os.path.exists(os.path.join(run_dir, "metrics.csv")):
-        raise FileExistsError(
-            f"{run_dir} holds the metrics of a run that stopped before its first checkpoint, so "
-            "there is nothing to resume; delete it or choose another run_dir."
-        )
-    OmegaConf.save(cfg, config_path)
+    files = prepare_run_dir(cfg)  # refuses before any work; writes config.yaml
     torch.manual_seed(cfg.seed)
 
     # ---------------------------------------------------------------------------- build
@@ -98,12 +74,20 @@ def train(cfg: DictConfig) -> str:
     actor, sac = make_sac(cfg, train_env, device)
     real_rb, model_rb = make_buffers(cfg, device)
     collector = make_collector(cfg, train_env, actor, device)
-    metrics_csv = MetricsCSV(os.path.join(run_dir, "metrics.csv"), COLUMNS)
-    wandb = make_wandb_logger(cfg, run_dir) if cfg.logger.backend == "wandb" else None
+    metrics_csv = MetricsCSV(files.metrics, COLUMNS)
+    wandb = make_wandb_logger(cfg, files.run_dir) if cfg.logger.backend == "wandb" else None
     cadence, timer = Cadence(cfg), PhaseTimer()
     counters = dict(
-        env_steps=0, sac_updates=0, model_rounds=0, nonfinite_predictions=0, wall_time=0.0
+        env_steps=0,
+        sac_updates=0,
+        model_rounds=0,
+        nonfinite_predictions=0,
+        nonfinite_env_steps=0,
+        wall_time=0.0,
     )
+    # What the loop accumulates towards the next CSV row; checkpointed, so that a run resumed
+    # from a checkpoint between two rows writes the same next row as an uninterrupted one.
+    loop = dict(model_metrics={}, sac_sums={}, sac_count=0, episode_return=float("nan"))
     # What a checkpoint holds (besides the counters), by name.
     parts = dict(
         model_env=model_env,
@@ -115,14 +99,20 @@ def train(cfg: DictConfig) -> str:
         metrics_csv=metrics_csv,
     )
     if cfg.resume:
-        counters = restore_run_state(load_checkpoint(ckpt_path), **parts)
+        saved_counters, saved_loop = restore_run_state(
+            load_run_checkpoint(files.checkpoint), **parts
+        )
+        counters |= saved_counters
+        loop = saved_loop or loop
+        timer.seconds.update(loop.pop("phase_seconds", {}))
     utd, batch_size, real_ratio = cfg.sac.utd_ratio, cfg.sac.batch_size, cfg.sac.real_ratio
 
     def save() -> None:
-        save_checkpoint(ckpt_path, run_state(counters=counters, **parts))
+        loop["phase_seconds"] = dict(timer.seconds)
+        save_checkpoint(files.checkpoint, run_state(counters=counters, loop=loop, **parts))
+        del loop["phase_seconds"]
 
     # ---------------------------------------------------------------------------- loop
-    model_metrics, sac_sums, sac_count, episode_return = {}, {}, 0, float("nan")
     bar = tqdm(
         total=cfg.total_frames,
         initial=counters["env_steps"],
@@ -135,18 +125,29 @@ def train(cfg: DictConfig) -> str:
         # Real env steps -> real buffer (D_env).
         with timer("env"):
             batch = next(collected).reshape(-1)
-            real_rb.extend(batch.select(*TRANSITION_KEYS))
+            kept, dropped = drop_nonfinite(batch.select(*TRANSITION_KEYS))
+            if len(kept):
+                real_rb.extend(kept)
         env_steps = counters["env_steps"] = counters["env_steps"] + batch.numel()
         done = batch["next", "done"].squeeze(-1)
         if done.any():
-            episode_return = batch["next", "episode_reward"][done][-1].item()
+            loop["episode_return"] = batch["next", "episode_reward"][done][-1].item()
+        if dropped:  # NonFiniteGuard ended those episodes; the transitions never enter D_env
+            counters["nonfinite_env_steps"] += dropped
+            if counters["nonfinite_env_steps"] > cfg.max_nonfinite_env_steps:
+                raise FloatingPointError(
+                    f"the real env returned {counters['nonfinite_env_steps']} non-finite "
+                    f"transitions (max_nonfinite_env_steps={cfg.max_nonfinite_env_steps}); check "
+                    f"the simulator and its wrappers. The last checkpoint ({files.checkpoint}) "
+                    "holds the state before."
+                )
         epoch = cadence.epoch(env_steps)
 
         if cadence.should_train_model(env_steps):
             # Model-training round (§4 steps 1-4) on all real data.
             real = real_rb[:]  # all real transitions, for training and for adaptation
             with timer("model_train"):
-                model_metrics = model_trainer.train(real)
+                model_metrics = loop["model_metrics"] = model_trainer.train(real)
             # Branched rollouts of k steps from real start states -> model buffer (D_model).
             with timer("rollout"):
                 k = rollout_length(epoch, cfg.rollout.schedule)
@@ -175,13 +176,13 @@ def train(cfg: DictConfig) -> str:
                     out = sac.update(sample_mixed(real_rb, model_rb, batch_size, real_ratio))
                     if not out["skipped"]:
                         for key in SAC_METRICS:
-                            sac_sums[key] = sac_sums.get(key, 0.0) + out[key]
-                        sac_count += 1
+                            loop["sac_sums"][key] = loop["sac_sums"].get(key, 0.0) + out[key]
+                        loop["sac_count"] += 1
                     elif sac.consecutive_skips >= cfg.max_consecutive_nonfinite:
                         raise FloatingPointError(
                             f"{sac.consecutive_skips} SAC updates in a row had non-finite losses "
                             f"or gradients (max_consecutive_nonfinite={cfg.max_consecutive_nonfinite});"
-                            f" the last checkpoint ({ckpt_path}) holds the last finite state."
+                            f" the last checkpoint ({files.checkpoint}) holds the last finite state."
                         )
                 counters["sac_updates"] += batch.numel() * utd
             collector.update_policy_weights_()
@@ -194,7 +195,8 @@ def train(cfg: DictConfig) -> str:
                 {
                     "env_steps": env_steps,
                     "epoch": epoch,
-                    "train/episode_return": episode_return,
+                    "train/episode_return": loop["episode_return"],
+                    "train/nonfinite_env_steps": counters["nonfinite_env_steps"],
                     "sac/updates": counters["sac_updates"],
                     "sac/skipped_updates": sac.skipped_updates,
                     "model/rounds": counters["model_rounds"],
@@ -202,14 +204,18 @@ def train(cfg: DictConfig) -> str:
                     "model/nonfinite_predictions": counters["nonfinite_predictions"],
                     "wall_time": counters["wall_time"],
                 },
-                **{f"sac/{k}": float(v) / sac_count for k, v in sac_sums.items()},
-                **{f"model/{k}": v for k, v in model_metrics.items() if f"model/{k}" in COLUMNS},
+                **{f"sac/{k}": float(v) / loop["sac_count"] for k, v in loop["sac_sums"].items()},
+                **{
+                    f"model/{k}": v
+                    for k, v in loop["model_metrics"].items()
+                    if f"model/{k}" in COLUMNS
+                },
                 **timer.pop(),
             )
             metrics_csv.write(row)
             if wandb is not None:
                 wandb.log_metrics({k: v for k, v in row.items() if v == v}, step=env_steps)
-            sac_sums, sac_count = {}, 0
+            loop["sac_sums"], loop["sac_count"] = {}, 0
             bar.set_postfix(
                 eval_return=f"{row['eval/return_mean']:.1f}",
                 epoch=epoch,
@@ -229,7 +235,7 @@ def train(cfg: DictConfig) -> str:
             env.close()
     if wandb is not None:
         wandb.experiment.finish()
-    return run_dir
+    return files.run_dir
 
 
 @hydra.main(version_base="1.3", config_path="../configs", config_name="cvae_mbpo")
@@ -238,7 +244,10 @@ def main(cfg: DictConfig) -> None:
         cfg = validate(cfg)
     except ConfigError as err:
         sys.exit(f"config error: {err}")
-    run_dir = train(cfg)
+    try:
+        run_dir = train(cfg)
+    except (RunError, FloatingPointError) as err:  # says what to do; a traceback adds nothing
+        sys.exit(f"error: {err}")
     print(f"results: {os.path.join(run_dir, 'metrics.csv')} (config.yaml, checkpoint.pt beside it)")
 
 

@@ -130,6 +130,7 @@ class RunConfig:
     resume: bool = False
     run_dir: str = "runs"
     max_consecutive_nonfinite: int = 100
+    max_nonfinite_env_steps: int = 100
     progress: bool = True
     compile: bool = True
 
@@ -198,13 +199,13 @@ def validate(cfg: DictConfig) -> DictConfig:
         "model.max_epochs",
         "model.patience",
         "model.num_samples",
-        "model.max_holdout",
         "rollout.batch_size",
         "rollout.retain_epochs",
     ):
         _at_least(key, OmegaConf.select(typed, key), 1)
     for key in (
         "checkpoint_every_epochs",
+        "max_nonfinite_env_steps",
         "task.init_random_frames",
         "model.mmd.steps",
         "model.weight_decay",
@@ -214,6 +215,23 @@ def validate(cfg: DictConfig) -> DictConfig:
         "sac.alpha_init",
     ):
         _at_least(key, OmegaConf.select(typed, key), 0)
+    _at_least("model.max_holdout", typed.model.max_holdout, 2)  # one batch to fit, one to score
+    if typed.model.latent_dim is not None:
+        _at_least("model.latent_dim", typed.model.latent_dim, 1)
+    for key in ("model.encoder_cells", "model.prior_cells", "model.decoder_cells", "sac.num_cells"):
+        widths = list(OmegaConf.select(typed, key))
+        if any(width < 1 for width in widths):
+            raise ConfigError(f"{key}={widths}: every layer width must be >= 1.")
+    if typed.total_frames < typed.task.init_random_frames:
+        raise ConfigError(
+            f"total_frames={typed.total_frames} must be >= task.init_random_frames="
+            f"{typed.task.init_random_frames}: the run would end before the policy is trained."
+        )
+    if typed.total_frames < typed.eval_every:
+        raise ConfigError(
+            f"total_frames={typed.total_frames} must be >= eval_every={typed.eval_every}: the run "
+            "would end before its first evaluation, with an empty metrics.csv."
+        )
     for key in ("sac.lr", "model.lr", "model.mmd.lr", "sac.tau"):
         if not OmegaConf.select(typed, key) > 0:
             raise ConfigError(f"{key}={OmegaConf.select(typed, key)} must be > 0.")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import math
 import time
 from collections import defaultdict
@@ -15,6 +16,7 @@ from torchrl.envs import DoubleToFloat, GymEnv, RewardSum, StepCounter, Transfor
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from torchrl_cvae import CVAEWorldModel
+from torchrl_cvae.envs import NonFiniteGuard
 from torchrl_cvae.envs.termination import get_termination_fn
 from torchrl_cvae.modules.sac_networks import make_sac_actor, make_sac_qvalue
 from torchrl_cvae.trainers import CVAEModelTrainer, SACUpdater
@@ -24,9 +26,11 @@ from torchrl_cvae.trainers import CVAEModelTrainer, SACUpdater
 
 def make_env(cfg: DictConfig, seed: int, device: torch.device) -> TransformedEnv:
     """The real env: Gymnasium's TimeLimit at ``task.max_episode_steps`` (truncation, never
-    termination), float32 observations, a step counter and the episode return."""
+    termination), float32 observations, episodes truncated at a non-finite step (the step is then
+    dropped from the real buffer), a step counter and the episode return."""
     env = GymEnv(cfg.task.env_id, max_episode_steps=cfg.task.max_episode_steps, device=device)
     env = TransformedEnv(env, DoubleToFloat())
+    env.append_transform(NonFiniteGuard())
     env.append_transform(StepCounter())
     env.append_transform(RewardSum())
     env.set_seed(seed)
@@ -238,6 +242,7 @@ COLUMNS = (
     "eval/return_std",
     "eval/episode_length",
     "train/episode_return",
+    "train/nonfinite_env_steps",
     *(f"sac/{k}" for k in SAC_METRICS),
     "sac/updates",
     "sac/skipped_updates",
@@ -274,14 +279,16 @@ def make_wandb_logger(cfg: DictConfig, run_dir: str):
 
 
 def run_state(
-    *, counters, model_env, model_trainer, sac, real_rb, model_rb, collector, metrics_csv
+    *, counters, loop, model_env, model_trainer, sac, real_rb, model_rb, collector, metrics_csv
 ) -> dict:
-    """Everything a resumed run needs to continue exactly (single-process collection)."""
+    """Everything a resumed run needs to continue exactly (single-process collection): the
+    training state, and ``loop``, what the loop has accumulated towards its next CSV row."""
     from torchrl_cvae.envs.gym_state import get_gym_env_state
     from torchrl_cvae.utils import get_rng_state
 
     state = dict(
         counters=dict(counters),
+        loop=copy.deepcopy(loop),
         cvae=model_env.cvae.state_dict(),
         model_trainer=model_trainer.state_dict(),
         sac=sac.state_dict(),
@@ -323,8 +330,8 @@ def _load_buffer_state(rb: TensorDictReplayBuffer, state: dict) -> None:
 
 def restore_run_state(
     state: dict, *, model_env, model_trainer, sac, real_rb, model_rb, collector, metrics_csv
-) -> dict:
-    """Inverse of :func:`run_state`; returns the counters."""
+) -> tuple[dict, dict]:
+    """Inverse of :func:`run_state`; returns the counters and the loop's accumulators."""
     from torchrl_cvae.envs.gym_state import set_gym_env_state
     from torchrl_cvae.utils import set_rng_state
 
@@ -339,33 +346,4 @@ def restore_run_state(
         set_gym_env_state(collector.env, state["env"])
     metrics_csv.truncate(state["csv_rows"])
     set_rng_state(state["rng"])
-    return dict(state["counters"])
-
-
-def _flat(tree: dict, prefix: str = "") -> dict[str, object]:
-    out: dict[str, object] = {}
-    for key, value in tree.items():
-        if isinstance(value, dict):
-            out |= _flat(value, f"{prefix}{key}.")
-        else:
-            out[f"{prefix}{key}"] = value
-    return out
-
-
-def check_resume_config(saved: DictConfig, current: DictConfig) -> None:
-    """A resumed run must use the config it started with (``total_frames`` may grow)."""
-    ignore = {"resume", "total_frames", "progress"}
-    a = _flat(OmegaConf.to_container(saved, resolve=True))
-    b = _flat(OmegaConf.to_container(current, resolve=True))
-    missing = object()
-    changed = sorted(
-        k for k in set(a) | set(b) if k not in ignore and a.get(k, missing) != b.get(k, missing)
-    )
-    if changed:
-        shown = ", ".join(
-            f"{k}={b.get(k, '<absent>')!r} (saved: {a.get(k, '<absent>')!r})" for k in changed
-        )
-        raise ValueError(
-            f"resume: the config differs from the saved run's: {shown}. Resume with the saved "
-            "values (override them on the command line) or start a new run_dir."
-        )
+    return dict(state["counters"]), state.get("loop")  # None: saved before loops were saved

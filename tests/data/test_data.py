@@ -109,8 +109,8 @@ def test_drop_nonfinite_keeps_finite_rows_in_order():
     rows = buffer_of(0.5, n=6)[:]
     rows["next", "observation"][1, 2] = float("nan")
     rows["next", "reward"][4] = float("inf")
-    rows["observation"][5] = float("nan")  # only the model's predictions are checked
+    rows["observation"][5] = float("nan")  # a real step after a simulator blow-up
     rows["action"] = torch.arange(6.0).unsqueeze(-1).expand(6, 2)
     kept, dropped = drop_nonfinite(rows)
-    assert dropped == 2
-    assert kept["action"][:, 0].tolist() == [0.0, 2.0, 3.0, 5.0]
+    assert dropped == 3
+    assert kept["action"][:, 0].tolist() == [0.0, 2.0, 3.0]

@@ -13,8 +13,10 @@ ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "sota_scripts"))
 
 import cvae_mbpo  # noqa: E402
+import run_dir as run_dir_module  # noqa: E402
 from mbpo_config import validate  # noqa: E402
 from mbpo_utils import COLUMNS, TIME_COLUMNS  # noqa: E402
+from run_dir import RunError  # noqa: E402
 
 
 def smoke_cfg(run_dir, *overrides):
@@ -78,7 +80,7 @@ def test_same_seed_same_csv(tmp_path):
 def test_resume_equals_uninterrupted(tmp_path):
     cvae_mbpo.train(smoke_cfg(tmp_path / "full"))  # 4 epochs
     cvae_mbpo.train(smoke_cfg(tmp_path / "split", "total_frames=200"))  # 2 epochs, "killed"
-    with pytest.raises(FileExistsError, match="resume=true"):
+    with pytest.raises(RunError, match="resume=true"):
         cvae_mbpo.train(smoke_cfg(tmp_path / "split"))
     cvae_mbpo.train(smoke_cfg(tmp_path / "split", "resume=true"))  # 2 more
     full, split = csv_without_times(tmp_path / "full"), csv_without_times(tmp_path / "split")
@@ -87,23 +89,27 @@ def test_resume_equals_uninterrupted(tmp_path):
 
 
 def test_a_run_without_checkpoint_says_how_to_go_on(tmp_path):
-    with pytest.raises(FileNotFoundError, match="has no checkpoint.pt to resume from"):
+    with pytest.raises(RunError, match="has no checkpoint.pt to resume from"):
+        cvae_mbpo.train(smoke_cfg(tmp_path / "missing", "resume=true"))
+    assert not (tmp_path / "missing").exists()  # a refused resume creates nothing
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(RunError, match="has no checkpoint.pt to resume from"):
         cvae_mbpo.train(smoke_cfg(tmp_path / "empty", "resume=true"))
     (tmp_path / "early").mkdir()
     (tmp_path / "early" / "metrics.csv").write_text("env_steps\n")  # killed before epoch 1
-    with pytest.raises(FileExistsError, match="stopped before its first checkpoint"):
+    with pytest.raises(RunError, match="stopped before its first checkpoint"):
         cvae_mbpo.train(smoke_cfg(tmp_path / "early"))
-    with pytest.raises(FileNotFoundError, match="has no checkpoint.pt to resume from"):
+    with pytest.raises(RunError, match="has no checkpoint.pt to resume from"):
         cvae_mbpo.train(smoke_cfg(tmp_path / "early", "resume=true"))
 
 
 def test_resume_with_another_config_is_refused(tmp_path):
     cvae_mbpo.train(smoke_cfg(tmp_path / "run", "total_frames=100"))
     with pytest.raises(
-        ValueError, match=r"differs from the saved run's: sac.lr=0.1 \(saved: 0.0003\)"
+        RunError, match=r"differs from the saved run's: sac.lr=0.1 \(saved: 0.0003\)"
     ):
         cvae_mbpo.train(smoke_cfg(tmp_path / "run", "resume=true", "sac.lr=0.1"))
-    with pytest.raises(ValueError, match=r"compile=True \(saved: False\)\. Resume with the saved"):
+    with pytest.raises(RunError, match=r"compile=True \(saved: False\)\. Resume with the saved"):
         cvae_mbpo.train(smoke_cfg(tmp_path / "run", "resume=true", "compile=true"))
 
 

@@ -65,6 +65,20 @@ def test_ablation_switches_adaptation_off():
         (["eval_every=255"], r"eval_every=255 must be a multiple of frames_per_batch=10"),
         (["rollout.schedule=[1,15,0,1]"], r"rollout.schedule"),
         (["model.mmd.update=decoder"], r"model.mmd.update='decoder' is not allowed"),
+        (
+            ["total_frames=400"],  # the paper preset explores randomly for 500 steps
+            r"total_frames=400 must be >= task.init_random_frames=500: the run would end before",
+        ),
+        (
+            ["preset=smoke", "total_frames=100", "eval_every=200"],
+            r"total_frames=100 must be >= eval_every=200: .* an empty metrics.csv",
+        ),
+        (["model.encoder_cells=[200,0]"], r"model.encoder_cells=\[200, 0\]: every layer width"),
+        (["model.decoder_cells=[-1]"], r"model.decoder_cells=\[-1\]: every layer width"),
+        (["sac.num_cells=[0,256]"], r"sac.num_cells=\[0, 256\]: every layer width"),
+        (["model.latent_dim=0"], r"model.latent_dim=0 must be >= 1"),
+        (["model.max_holdout=1"], r"model.max_holdout=1 must be >= 2"),
+        (["max_nonfinite_env_steps=-1"], r"max_nonfinite_env_steps=-1 must be >= 0"),
     ],
 )
 def test_bad_values_name_the_key(overrides, message):

@@ -8,6 +8,7 @@ from torchrl.envs import DoubleToFloat, GymEnv, StepCounter, TransformedEnv
 
 from torchrl_cvae.envs.gym_state import get_gym_env_state, set_gym_env_state
 from torchrl_cvae.utils import (
+    CorruptCheckpointError,
     NonFiniteStateError,
     get_rng_state,
     load_checkpoint,
@@ -22,6 +23,24 @@ def test_atomic_save_and_load(tmp_path):
     save_checkpoint(path, {"w": torch.zeros(3), "n": 5})
     assert load_checkpoint(path)["n"] == 5
     assert not os.path.exists(path + ".tmp")
+
+
+@pytest.mark.parametrize("cut", [0, 10, -20])
+def test_truncated_checkpoint_names_the_file(tmp_path, cut):
+    path = str(tmp_path / "ckpt.pt")
+    save_checkpoint(path, {"w": torch.arange(1000.0)})
+    data = open(path, "rb").read()
+    with open(path, "wb") as f:
+        f.write(data[:cut])  # a kill or a full disk mid-write of a non-atomic copy
+    with pytest.raises(CorruptCheckpointError, match=f"{path} is truncated or not a checkpoint"):
+        load_checkpoint(path)
+
+
+def test_a_file_that_is_not_a_checkpoint_dict(tmp_path):
+    path = str(tmp_path / "ckpt.pt")
+    torch.save(torch.ones(2), path)
+    with pytest.raises(CorruptCheckpointError, match="holds a Tensor, not a checkpoint dict"):
+        load_checkpoint(path)
 
 
 def test_non_finite_state_is_never_written(tmp_path):

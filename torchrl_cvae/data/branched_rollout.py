@@ -52,21 +52,25 @@ def branched_rollout(
 
 
 def drop_nonfinite(transitions: TensorDictBase) -> tuple[TensorDictBase, int]:
-    """The rows of ``transitions`` whose predicted ``next`` observation and reward are finite.
+    """The rows of ``transitions`` whose observation, ``next`` observation and reward are finite.
 
-    A world model can diverge (an unlucky rollout, a bad round of training); such rows must not
-    reach the model buffer. Returns the kept rows and how many were dropped.
+    A world model can diverge (an unlucky rollout, a bad round of training), and a simulator can
+    blow up; such rows must reach neither the model nor the real buffer. Returns the kept rows and
+    how many were dropped.
 
     Examples:
         >>> from tensordict import TensorDict
-        >>> rows = TensorDict(next=TensorDict(observation=torch.tensor([[0.0], [float("nan")]]),
+        >>> rows = TensorDict(observation=torch.zeros(2, 1),
+        ...                   next=TensorDict(observation=torch.tensor([[0.0], [float("nan")]]),
         ...                                   reward=torch.zeros(2, 1), batch_size=[2]),
         ...                   batch_size=[2])
         >>> kept, dropped = drop_nonfinite(rows)
         >>> kept.shape, dropped
         (torch.Size([1]), 1)
     """
-    finite = torch.isfinite(transitions["next", "observation"]).all(-1) & torch.isfinite(
-        transitions["next", "reward"]
-    ).all(-1)
+    finite = (
+        torch.isfinite(transitions["observation"]).all(-1)
+        & torch.isfinite(transitions["next", "observation"]).all(-1)
+        & torch.isfinite(transitions["next", "reward"]).all(-1)
+    )
     return transitions[finite], int((~finite).sum())

@@ -1,6 +1,7 @@
 """Run utilities: atomic checkpoints and random-number state."""
 
 from torchrl_cvae.utils.checkpoint import (
+    CorruptCheckpointError,
     NonFiniteStateError,
     get_rng_state,
     load_checkpoint,
@@ -9,6 +10,7 @@ from torchrl_cvae.utils.checkpoint import (
 )
 
 __all__ = [
+    "CorruptCheckpointError",
     "NonFiniteStateError",
     "get_rng_state",
     "load_checkpoint",

@@ -14,6 +14,10 @@ class NonFiniteStateError(RuntimeError):
     """Raised instead of writing a checkpoint that holds NaN or inf."""
 
 
+class CorruptCheckpointError(ValueError):
+    """A checkpoint file that exists but cannot be read (truncated, or not a checkpoint)."""
+
+
 def _non_finite_paths(obj: Any, prefix: str = "") -> list[str]:
     if isinstance(obj, torch.Tensor):
         return [prefix] if obj.is_floating_point() and not torch.isfinite(obj).all() else []
@@ -51,10 +55,23 @@ def save_checkpoint(path: str, state: dict[str, Any]) -> None:
 
 def load_checkpoint(path: str) -> dict[str, Any]:
     """Load a checkpoint written by :func:`save_checkpoint` (it holds numpy RNG states, so it is
-    unpickled in full: load only checkpoints you wrote)."""
+    unpickled in full: load only checkpoints you wrote).
+
+    A missing file raises ``FileNotFoundError``; a file that cannot be read (truncated by a full
+    disk, say) raises :class:`CorruptCheckpointError` naming it.
+    """
     if not os.path.exists(path):
         raise FileNotFoundError(f"no checkpoint at {path}; run without resume=true to start anew.")
-    return torch.load(path, map_location="cpu", weights_only=False)
+    try:
+        state = torch.load(path, map_location="cpu", weights_only=False)
+    except Exception as err:  # torch raises RuntimeError, EOFError, UnpicklingError, ... by cause
+        raise CorruptCheckpointError(
+            f"{path} is truncated or not a checkpoint ({type(err).__name__}: "
+            f"{str(err).strip().splitlines()[0] if str(err).strip() else 'no detail'})."
+        ) from err
+    if not isinstance(state, dict):
+        raise CorruptCheckpointError(f"{path} holds a {type(state).__name__}, not a checkpoint dict.")
+    return state
 
 
 def get_rng_state() -> dict[str, Any]:

@@ -1,0 +1,155 @@
+"""The run folder of ``cvae_mbpo.py``: what a fresh start and a resume may find there, and what they write.
+
+A run folder holds ``config.yaml`` (the resolved config), ``metrics.csv`` (one row per evaluation)
+and ``checkpoint.pt``. Every refusal here is a :class:`RunError` whose one-line message names the
+file or the key and says what to do; the script prints it without a traceback. Nothing is written
+before every check has passed, and ``config.yaml`` is replaced atomically, so a kill at any moment
+leaves a folder that can be resumed (or, before the first checkpoint, started anew).
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from typing import Any
+
+import yaml
+from omegaconf import DictConfig, OmegaConf
+
+from torchrl_cvae.utils import CorruptCheckpointError, load_checkpoint
+
+#: Keys a resumed run may change: where the folder is, how far to go, and how to show progress.
+RESUMABLE_KEYS = frozenset({"resume", "total_frames", "progress", "run_dir"})
+
+
+class RunError(RuntimeError):
+    """A run that cannot start or go on; the message names the file or key and what to do."""
+
+
+@dataclass(frozen=True)
+class RunFiles:
+    """The paths of one run folder."""
+
+    run_dir: str
+
+    @property
+    def config(self) -> str:
+        return os.path.join(self.run_dir, "config.yaml")
+
+    @property
+    def checkpoint(self) -> str:
+        return os.path.join(self.run_dir, "checkpoint.pt")
+
+    @property
+    def metrics(self) -> str:
+        return os.path.join(self.run_dir, "metrics.csv")
+
+
+def prepare_run_dir(cfg: DictConfig) -> RunFiles:
+    """Check ``cfg.run_dir`` for a fresh start or a resume, then write ``config.yaml`` atomically."""
+    files = RunFiles(cfg.run_dir)
+    _check_folder_path(files.run_dir)
+    if cfg.resume:
+        if not os.path.isfile(files.checkpoint):  # never run there, or killed before epoch 1
+            raise RunError(
+                f"resume=true, but {files.run_dir} has no checkpoint.pt to resume from; start "
+                "without resume=true (after deleting the folder, if it holds a metrics.csv), or "
+                "choose another run_dir."
+            )
+        check_resume_config(load_saved_config(files.config), cfg)
+    elif os.path.exists(files.checkpoint):
+        raise RunError(
+            f"{files.run_dir} already holds a run (checkpoint.pt); pass resume=true to continue it "
+            "(with a larger total_frames to extend a finished one), or delete it, or choose "
+            "another run_dir."
+        )
+    elif os.path.exists(files.metrics):
+        raise RunError(
+            f"{files.run_dir} holds the metrics of a run that stopped before its first checkpoint, "
+            "so there is nothing to resume; delete it or choose another run_dir."
+        )
+    try:
+        os.makedirs(files.run_dir, exist_ok=True)
+        write_config(cfg, files.config)
+    except OSError as err:
+        raise RunError(f"cannot write to run_dir={files.run_dir}: {err.strerror or err}.") from None
+    return files
+
+
+def _check_folder_path(run_dir: str) -> None:
+    # A file at run_dir or at any folder above it: makedirs would fail with a bare errno.
+    path = os.path.abspath(run_dir)
+    while True:
+        if os.path.exists(path) and not os.path.isdir(path):
+            where = "is a file" if path == os.path.abspath(run_dir) else f"is below the file {path}"
+            raise RunError(f"run_dir={run_dir} {where}; choose a folder path.")
+        parent = os.path.dirname(path)
+        if parent == path:
+            return
+        path = parent
+
+
+def write_config(cfg: DictConfig, path: str) -> None:
+    """``OmegaConf.save`` to ``path + '.tmp'``, fsync, then rename over ``path``."""
+    tmp = path + ".tmp"
+    with open(tmp, "w") as f:
+        f.write(OmegaConf.to_yaml(cfg, resolve=True))
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+def load_saved_config(path: str) -> DictConfig:
+    """The config a run was started with; a missing, empty or unreadable file is a :class:`RunError`."""
+    what_to_do = "the run cannot be checked for resuming; start a new run_dir"
+    if not os.path.isfile(path):
+        raise RunError(f"{path} is missing; {what_to_do}.")
+    try:
+        saved = OmegaConf.load(path)
+    except (yaml.YAMLError, ValueError, UnicodeDecodeError) as err:
+        first_line = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+        raise RunError(f"{path} is not valid YAML ({first_line}); {what_to_do}.") from None
+    if not isinstance(saved, DictConfig) or len(saved) == 0:
+        raise RunError(f"{path} is empty; {what_to_do}.")
+    return saved
+
+
+def load_run_checkpoint(path: str) -> dict[str, Any]:
+    """:func:`~torchrl_cvae.utils.load_checkpoint`, with a corrupt file a :class:`RunError`."""
+    try:
+        return load_checkpoint(path)
+    except CorruptCheckpointError as err:
+        raise RunError(
+            f"{err} The run cannot resume; delete {os.path.dirname(path) or '.'} and start anew, "
+            "or choose another run_dir."
+        ) from None
+
+
+def _flat(tree: dict, prefix: str = "") -> dict[str, object]:
+    out: dict[str, object] = {}
+    for key, value in tree.items():
+        if isinstance(value, dict):
+            out |= _flat(value, f"{prefix}{key}.")
+        else:
+            out[f"{prefix}{key}"] = value
+    return out
+
+
+def check_resume_config(saved: DictConfig, current: DictConfig) -> None:
+    """A resumed run must use the config it started with, but for :data:`RESUMABLE_KEYS`."""
+    a = _flat(OmegaConf.to_container(saved, resolve=True))
+    b = _flat(OmegaConf.to_container(current, resolve=True))
+    missing = object()
+    changed = sorted(
+        k
+        for k in set(a) | set(b)
+        if k not in RESUMABLE_KEYS and a.get(k, missing) != b.get(k, missing)
+    )
+    if changed:
+        shown = ", ".join(
+            f"{k}={b.get(k, '<absent>')!r} (saved: {a.get(k, '<absent>')!r})" for k in changed
+        )
+        raise RunError(
+            f"resume: the config differs from the saved run's: {shown}. Resume with the saved "
+            "values (override them on the command line) or start a new run_dir."
+        )
