@@ -22,11 +22,14 @@ def check_tensor(
     dtype: torch.dtype | None = None,
     where: str,
     batch_shape: torch.Size | None = None,
+    nonempty: str | None = None,
 ) -> torch.Tensor:
     """Return ``tensordict[key]`` after checking presence, trailing size, dtype and finiteness.
 
     Raises ``KeyError`` for a missing key and ``ValueError`` for a wrong shape, dtype or a non-finite
-    entry; every message names ``where`` the check ran, the key, and what was expected.
+    entry; every message names ``where`` the check ran, the key, and what was expected. With
+    ``nonempty`` (what one entry is, e.g. ``"start state"``), an empty batch raises ``ValueError``
+    too.
     """
     if key not in tensordict.keys(include_nested=True):
         present = sorted(str(k) for k in tensordict.keys(include_nested=True, leaves_only=True))
@@ -39,6 +42,11 @@ def check_tensor(
     if batch_shape is not None and value.shape[:-1] != batch_shape:
         raise ValueError(
             f"{where}: {key!r} has batch shape {list(value.shape[:-1])}, expected {list(batch_shape)}."
+        )
+    if nonempty is not None and value.shape[:-1].numel() == 0:
+        raise ValueError(
+            f"{where} needs at least one {nonempty}, got batch shape {list(value.shape[:-1])} "
+            f"(no entries) for {key!r}."
         )
     if dtype is not None and value.dtype != dtype:
         raise ValueError(f"{where}: {key!r} must have dtype {dtype}, got {value.dtype}.")

@@ -210,6 +210,37 @@ class TestCVAEWorldModelErrors:
         ):
             env.step(td)
 
+    @pytest.mark.parametrize("dtype", [torch.int64, torch.float64])
+    def test_action_dtype_must_match_the_action_spec(self, dtype):
+        env = make_env()
+        td = env.reset(start_states(4)).set("action", torch.zeros(4, ACT, dtype=dtype))
+        with pytest.raises(
+            ValueError, match=f"'action' must have dtype torch.float32, got {dtype}"
+        ):
+            env.step(td)
+
+    @pytest.mark.parametrize("validate_inputs", [True, False])
+    def test_termination_fn_must_return_a_tensor(self, validate_inputs):
+        def forgets_to_return(obs, action, next_obs):
+            return None
+
+        env = make_env(termination_fn=forgets_to_return, validate_inputs=validate_inputs)
+        td = env.reset(start_states(4)).set("action", torch.zeros(4, ACT))
+        with pytest.raises(
+            TypeError,
+            match=r"termination_fn 'forgets_to_return' must return a bool tensor of shape "
+            r"\[\*batch, 1\] \(here \[4, 1\]\), got NoneType",
+        ):
+            env.step(td)
+
+    @pytest.mark.parametrize("batch", [(0,), (2, 0)])
+    def test_empty_start_batch(self, batch):
+        env = make_env()
+        with pytest.raises(ValueError, match=r"needs at least one start state, got batch shape"):
+            env.reset(start_states(*batch))
+        with pytest.raises(ValueError, match="needs at least one start state"):
+            env.rollout(3, tensordict=start_states(*batch))
+
     def test_bad_termination_fn_shape(self):
         env = make_env(termination_fn=lambda o, a, n: n[..., 0] > 0)
         td = env.reset(start_states(4)).set("action", torch.zeros(4, ACT))

@@ -91,6 +91,34 @@ class TestMMD:
         mmd_rbf(x, torch.randn(4, 2)).backward()
         assert torch.isfinite(x.grad).all()
 
+    def test_float32_matches_float64_with_the_default_bandwidths(self):
+        # The smallest default bandwidth (1e-3) sees any rounding left in a zero distance.
+        gen = torch.Generator().manual_seed(0)
+        x = torch.randn(64, 4, generator=gen, dtype=torch.float64)
+        y = torch.randn(64, 4, generator=gen, dtype=torch.float64)
+        for unbiased in (False, True):
+            single = mmd_rbf(x.float(), y.float(), unbiased=unbiased).double()
+            double = mmd_rbf(x, y, unbiased=unbiased)
+            # the unbiased value is near 0 (one distribution): compare it absolutely
+            torch.testing.assert_close(single, double, rtol=1e-5, atol=1e-6 if unbiased else 0.0)
+
+    def test_self_distance_is_exactly_zero(self):
+        x = torch.randn(64, 4)
+        diagonal = rbf_kernel(x, x, (1e-3,)).diagonal()
+        assert torch.equal(diagonal, torch.ones(64))
+
+    def test_gradient_finite_and_accurate_when_samples_share_rows(self):
+        gen = torch.Generator().manual_seed(0)
+        x = torch.randn(32, 4, generator=gen, dtype=torch.float64)
+        y = torch.cat([x[:16], torch.randn(16, 4, generator=gen, dtype=torch.float64)])
+        grads = []
+        for dtype in (torch.float32, torch.float64):
+            leaf = x.to(dtype).requires_grad_()
+            mmd_rbf(leaf, y.to(dtype), unbiased=False).backward()
+            grads.append(leaf.grad.double())
+        assert torch.isfinite(grads[0]).all()
+        torch.testing.assert_close(grads[0], grads[1], rtol=1e-4, atol=1e-5)
+
     def test_bad_shapes(self):
         with pytest.raises(ValueError, match=r"x \[n, d\] and y \[m, d\]"):
             mmd_rbf(torch.randn(4, 2), torch.randn(4, 3))

@@ -1,5 +1,4 @@
 import copy
-import time
 
 import pytest
 import torch
@@ -157,6 +156,69 @@ class TestCVAEModelTrainer:
         with pytest.raises(ValueError, match="steps must be >= 0"):
             trainer.adapt(make_transitions((20,)), make_transitions((20,)), steps=-1)
 
+    @pytest.mark.parametrize(
+        "corrupt, message",
+        [
+            (
+                lambda td: td.double(),
+                "'observation' must have dtype torch.float32, got torch.float64",
+            ),
+            (
+                lambda td: td.set("action", td["action"].long()),
+                "'action' must have dtype torch.float32, got torch.int64",
+            ),
+            (
+                lambda td: td.set(("next", "reward"), td["next", "reward"].double()),
+                r"\('next', 'reward'\) must have dtype torch.float32, got torch.float64",
+            ),
+            (
+                lambda td: td.set("observation", td["observation"][:, None].expand(-1, 2, -1)),
+                r"'observation' has batch shape \[100, 2\], expected \[100\]",
+            ),
+            (
+                lambda td: td.set(("next", "observation"), td["next", "observation"] / 0.0),
+                r"\('next', 'observation'\) holds \d+ non-finite",
+            ),
+        ],
+        ids=["float64", "int_action", "float64_reward", "extra_dim", "non_finite"],
+    )
+    def test_bad_data_is_refused_before_any_state_change(self, corrupt, message):
+        cvae = make_tiny_cvae()
+        trainer = CVAEModelTrainer(cvae, max_epochs=1)
+        before = copy.deepcopy(cvae.state_dict())
+        with pytest.raises(ValueError, match="CVAEModelTrainer.train: " + message):
+            trainer.train(corrupt(make_transitions((100,))))
+        for key, value in cvae.state_dict().items():  # normalisers included
+            assert torch.equal(value, before[key]), key
+        assert trainer.rounds == 0 and not trainer.elbo_optim.state_dict()["state"]
+
+    def test_bad_adapt_input_is_refused_before_any_state_change(self):
+        cvae = make_tiny_cvae()
+        trainer = CVAEModelTrainer(cvae, max_epochs=1)
+        real = make_transitions((100,))
+        model = real.exclude("next")
+        before = copy.deepcopy(cvae.state_dict())
+        cases = [
+            (real, model[:0], r"argument 'model': needs at least one row, got batch size \[0\]"),
+            (real[:0], model, r"argument 'real': needs at least one row, got batch size \[0\]"),
+            (
+                real,
+                model.double(),
+                "argument 'model': 'observation' must have dtype torch.float32, got torch.float64",
+            ),
+            (
+                real.clone().set("action", real["action"].long()),
+                model,
+                "argument 'real': 'action' must have dtype torch.float32, got torch.int64",
+            ),
+        ]
+        for real_arg, model_arg, message in cases:
+            with pytest.raises(ValueError, match="CVAEModelTrainer.adapt, " + message):
+                trainer.adapt(real_arg, model_arg, steps=2)
+        for key, value in cvae.state_dict().items():
+            assert torch.equal(value, before[key]), key
+        assert not trainer.mmd_optim.state_dict()["state"]
+
 
 def collect_inverted_pendulum(num_steps: int) -> TensorDict:
     from torchrl.envs import DoubleToFloat, GymEnv, TransformedEnv
@@ -169,12 +231,11 @@ def collect_inverted_pendulum(num_steps: int) -> TensorDict:
 def test_learns_inverted_pendulum_dynamics():
     """~5k real random-policy transitions: the env model's hold-out one-step MSE must be tiny next
     to the zero-change predictor's, and its reward error well below the reward's variance.
-    Measured (seeds 0, 1): state ratio 5e-4 / 2e-4, reward ratio 0.33 / 0.35, 3-5 s on 2 cores."""
+    Measured (torch.manual_seed 0, 1): state ratio 5e-4 / 1.6e-3, reward ratio 0.35 / 0.26; the
+    phases stopped early, after 10 / 29-60 / 7 epochs."""
     data = collect_inverted_pendulum(5000)
-    start = time.perf_counter()
-    metrics = CVAEModelTrainer(CVAE(4, 1)).train(data)
-    seconds = time.perf_counter() - start
+    # The budget is work, not time: at most 3 phases x 100 epochs x 4000 training transitions.
+    metrics = CVAEModelTrainer(CVAE(4, 1), max_epochs=100).train(data)
     ratio = metrics["holdout_one_step_mse"] / metrics["holdout_zero_change_mse"]
     assert ratio < 0.01, metrics
     assert metrics["holdout_reward_mse"] < 0.6 * metrics["holdout_constant_reward_mse"], metrics
-    assert seconds < 60, seconds

@@ -22,8 +22,9 @@ class CVAEWorldModel(LearnedModelEnv):
     length sets the horizon). Under ``ExplorationType.RANDOM`` (or none set, as in a plain
     ``rollout``) z and (Δs, r) are sampled; under ``DETERMINISTIC``/``MEAN``/``MODE`` the means are used.
 
-    Reset takes start states from the caller, any batch size, and the env is not batch-locked;
-    see :class:`~torchrl_cvae.envs.LearnedModelEnv` for partial resets and input checks.
+    Reset takes start states from the caller, any non-empty batch size (an empty one raises a
+    ``ValueError``), and the env is not batch-locked; see
+    :class:`~torchrl_cvae.envs.LearnedModelEnv` for partial resets and input checks.
 
     Args:
         cvae: the :class:`~torchrl_cvae.modules.CVAE` (shared, not copied: training it updates the env).
@@ -35,8 +36,9 @@ class CVAEWorldModel(LearnedModelEnv):
         termination_fn: ``fn(s, a, s') -> bool [*batch, 1]``. Default: never terminates.
         device: where the env and the model live. Default: the CVAE's device. The CVAE is moved there.
         batch_size: a fixed batch size, or ``None`` (default) for any batch.
-        validate_inputs: check keys, shapes, dtypes and finiteness of each step's inputs (start
-            states are always checked). Default: ``True``.
+        validate_inputs: check keys, shapes, dtypes (the action's must be ``action_spec``'s) and
+            finiteness of each step's inputs (start states and the output of ``termination_fn``
+            are always checked). Default: ``True``.
 
     Examples:
         >>> from tensordict import TensorDict

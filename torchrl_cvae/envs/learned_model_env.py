@@ -10,9 +10,9 @@ from tensordict.nn import TensorDictModuleBase
 from torchrl.data import Categorical, Composite, TensorSpec, Unbounded
 from torchrl.envs.model_based import ModelBasedEnvBase
 
+from torchrl_cvae._keys import PREDICTED_OBSERVATION, PREDICTED_REWARD
 from torchrl_cvae._utils import check_tensor
 from torchrl_cvae.envs.termination import TerminationFn, no_termination
-from torchrl_cvae.modules.cvae import PREDICTED_OBSERVATION, PREDICTED_REWARD
 
 
 class LearnedModelEnv(ModelBasedEnvBase):
@@ -28,11 +28,51 @@ class LearnedModelEnv(ModelBasedEnvBase):
     ``[*batch, obs_dim]`` (a replay-buffer sample, say), any batch size. The env remembers them as a
     pool: when a branch terminates during ``rollout(..., break_when_any_done=False)``, TorchRL's
     partial reset restarts only that branch, from a state drawn at random from the pool, and the
-    other branches continue. Every step of such a rollout is a valid model transition.
+    other branches continue. Every step of such a rollout is a valid model transition. An empty
+    batch of start states (batch size ``[0]``, say) raises a ``ValueError``: there would be nothing
+    to restart from, and an empty sample upstream is most likely a bug.
 
-    Inputs are checked (key, shape, dtype, finiteness) and wrong ones raise with the expected and the
-    actual value; ``validate_inputs=False`` skips the per-step checks on hot paths (the start states
-    given to reset, once per rollout, are always checked).
+    Transforms compose: ``TransformedEnv(env, t)`` works with ``StepCounter`` (whose truncated
+    branches restart from the pool too), ``ObservationNorm``, ``DoubleToFloat``, ``RewardSum``,
+    ``InitTracker`` and the like. The observation is also the env's ``state_spec``: that is how a
+    ``TransformedEnv`` hands the caller's start states on to this env's reset. They arrive as given
+    (TorchRL inverts neither ``ObservationNorm`` nor ``DoubleToFloat`` on reset inputs), so start
+    states are in the world model's own space: raw, and in its dtype. Beware that:
+
+    * the world model reads each step's ``observation`` from the step's input, so a transform that
+      rewrites it must undo it on the way in (``ObservationNorm(..., in_keys_inv=["observation"])``;
+      ``DoubleToFloat`` does by itself) or write a new key (``out_keys=["observation_norm"]``, which
+      keeps the rollout's ``"observation"`` raw, hence reusable as start states);
+    * start states sliced from a rollout (``rollout[..., -1]``, ``rollout[:, 0]``) can be passed as
+      they are, but under a transform one that keeps the rollout's ``"time"`` dim must be renamed
+      first (``td.rename(*[None] * td.batch_dims)``): a ``TransformedEnv`` rolls out by itself, and
+      only this env's own :meth:`rollout` drops the names;
+    * in TorchRL 0.14 ``RewardSum`` and ``InitTracker`` size their entries from the env's
+      ``batch_size``: behind them, build the env with ``batch_size=[B]``, B the start batch.
+
+    Inputs are checked (key, shape, dtype, finiteness; the action's dtype must be the action spec's)
+    and wrong ones raise with the expected and the actual value; ``validate_inputs=False`` skips the
+    per-step checks on hot paths (the start states given to reset, once per rollout, and the output
+    of ``termination_fn`` are always checked).
+
+    Examples:
+        >>> import torch
+        >>> from tensordict import TensorDict
+        >>> from torchrl.data import Bounded, Unbounded
+        >>> from torchrl.envs import StepCounter, TransformedEnv
+        >>> from torchrl_cvae import CVAE, CVAEWorldModel
+        >>> cvae = CVAE(3, 2, encoder_cells=(16,), prior_cells=(16,), decoder_cells=(16,))
+        >>> model_env = CVAEWorldModel(cvae, observation_spec=Unbounded(shape=(3,)),
+        ...                            action_spec=Bounded(-1.0, 1.0, shape=(2,)))
+        >>> env = TransformedEnv(model_env, StepCounter(max_steps=3))
+        >>> start = TensorDict(observation=torch.zeros(8, 3), batch_size=[8])
+        >>> rollout = env.rollout(7, tensordict=start, break_when_any_done=False)
+        >>> rollout["next", "truncated"][0].squeeze(-1)
+        tensor([False, False,  True, False, False,  True, False])
+        >>> rollout["step_count"][0].squeeze(-1)
+        tensor([0, 1, 2, 0, 1, 2, 0])
+        >>> bool((rollout["observation"][:, [3, 6]] == 0).all())  # restarted from the start states
+        True
     """
 
     def __init__(
@@ -73,6 +113,10 @@ class LearnedModelEnv(ModelBasedEnvBase):
             reward_spec = Unbounded(shape=(1,), dtype=torch.float32)
         flag = Categorical(2, shape=(1,), dtype=torch.bool)
         self.observation_spec = Composite({observation_key: obs_spec}).expand(batch).clone()
+        # The observation is also the env's state (its input besides the action), as in TorchRL's
+        # stateless PendulumEnv: TransformedEnv forwards only reset and state keys to the base
+        # env's _reset, so this is what lets start states through a transform.
+        self.state_spec = self.observation_spec.clone()
         self.action_spec = (
             action_spec.clone().to(self.device).expand(*batch, *action_spec.shape).clone()
         )
@@ -95,9 +139,12 @@ class LearnedModelEnv(ModelBasedEnvBase):
 
         Start states are often sliced from an earlier rollout, whose batch dims are named
         ``"time"``; TorchRL would then fail on a duplicate ``"time"`` name, so names are dropped.
+        A :class:`~torchrl.envs.TransformedEnv` around this env runs its own rollout, which never
+        reaches this method: there, drop the names before the call (see the class docstring).
         """
         if tensordict is not None and any(name is not None for name in tensordict.names):
-            tensordict = tensordict.rename(None)
+            # rename(None) only works for one batch dim; one None per dim works for any
+            tensordict = tensordict.rename(*[None] * tensordict.batch_dims)
         return super().rollout(max_steps, *args, tensordict=tensordict, **kwargs)
 
     # ----------------------------------------------------------------------------------- reset
@@ -112,6 +159,8 @@ class LearnedModelEnv(ModelBasedEnvBase):
                 dtype=self._obs_dtype,
                 where=f"{name}.reset",
                 batch_shape=tensordict.batch_size,
+                # an empty pool would fail the partial resets later, with an obscure error
+                nonempty="start state",
             )
             obs = obs.to(self.device)
             self._start_pool = obs.detach().reshape(-1, self.observation_dim).clone()
@@ -160,6 +209,8 @@ class LearnedModelEnv(ModelBasedEnvBase):
                 tensordict,
                 self._action_key,
                 last_dim=self.action_dim,
+                # an int action would be cast silently by the model, a float64 one fail inside it
+                dtype=self.full_action_spec[self._action_key].dtype,
                 where=where,
                 batch_shape=obs.shape[:-1],
             )
@@ -171,11 +222,18 @@ class LearnedModelEnv(ModelBasedEnvBase):
         prediction = self.world_model.step_module(inputs)
         next_obs = prediction.get(PREDICTED_OBSERVATION)
         reward = prediction.get(PREDICTED_REWARD)
-        terminated = self.termination_fn(obs, action, next_obs).to(torch.bool)
+        terminated = self.termination_fn(obs, action, next_obs)
+        # Checked even without validate_inputs: cheap, and a user function is the likely culprit.
+        if not isinstance(terminated, torch.Tensor):
+            raise TypeError(
+                f"termination_fn {_name_of(self.termination_fn)!r} must return a bool tensor of "
+                f"shape [*batch, 1] (here {[*batch, 1]}), got {type(terminated).__name__}."
+            )
+        terminated = terminated.to(torch.bool)
         if terminated.shape != (*batch, 1):
             raise ValueError(
-                f"termination_fn must return a bool tensor of shape {[*batch, 1]}, "
-                f"got {list(terminated.shape)}."
+                f"termination_fn {_name_of(self.termination_fn)!r} must return a bool tensor of "
+                f"shape {[*batch, 1]}, got {list(terminated.shape)}."
             )
         return TensorDict(
             {
@@ -192,3 +250,7 @@ class LearnedModelEnv(ModelBasedEnvBase):
     def _set_seed(self, seed: int | None) -> None:
         # Sampling uses torch's global generator: torch.manual_seed makes rollouts reproducible.
         return None
+
+
+def _name_of(fn: object) -> str:
+    return getattr(fn, "__name__", None) or type(fn).__name__

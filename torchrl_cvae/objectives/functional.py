@@ -52,8 +52,12 @@ def rbf_kernel(
 ) -> torch.Tensor:
     """Sum of RBF kernels ``Σ_σ exp(−‖x_i − y_j‖² / (2σ²))`` between rows: ``[n, d], [m, d] -> [n, m]``."""
     sigmas = torch.as_tensor(bandwidths, dtype=x.dtype, device=x.device)
-    # Expanded form instead of cdist: its sqrt has no finite gradient at zero distance.
-    sq_dist = (x.pow(2).sum(-1, keepdim=True) + y.pow(2).sum(-1) - 2.0 * x @ y.T).clamp_min(0.0)
+    # Direct differences, so that equal rows give exactly 0: the expanded form |x|² + |y|² − 2x·y
+    # leaves float32 rounding (~1e-6) there, which the smallest bandwidth (1e-3) turns into a large
+    # error on the kernel's diagonal. Not cdist: its default mode is the expanded form as well, and
+    # squaring its sqrt is a detour. The gradient, 2(x − y), is 0 (finite) at zero distance. The
+    # [n, m, d] intermediate is small for MMD batches (~256 rows, latent dim <= 30).
+    sq_dist = (x.unsqueeze(-2) - y.unsqueeze(-3)).pow(2).sum(-1)
     return torch.exp(-sq_dist.unsqueeze(-1) / (2.0 * sigmas.pow(2))).sum(-1)
 
 

@@ -137,7 +137,11 @@ class CVAEModelTrainer:
 
     # ------------------------------------------------------------------------------ public API
     def train(self, data: TensorDictBase) -> dict[str, float]:
-        """Run one model-training round on ``data`` (all real transitions, batch ``[N]``)."""
+        """Run one model-training round on ``data`` (all real transitions, batch ``[N]``).
+
+        Every input's dtype (the model's, float32), shape and finiteness is checked before anything
+        changes: wrong data raises ``ValueError`` and leaves model and trainer as they were.
+        """
         start = time.perf_counter()
         data = self._check_data(data, "train")
         n_holdout = min(int(self.holdout_ratio * data.shape[0]), self.max_holdout)
@@ -222,10 +226,15 @@ class CVAEModelTrainer:
         )
 
     def adapt(self, real: TensorDictBase, model: TensorDictBase, *, steps: int) -> dict[str, float]:
-        """MMD adaptation (eq. 10): ``steps`` Adam steps on minibatches of real and simulated data."""
+        """MMD adaptation (eq. 10): ``steps`` Adam steps on minibatches of real and simulated data.
+
+        ``real`` holds full transitions, ``model`` (s, a) pairs, each at least one row; both are
+        checked, as in :meth:`train`, before anything changes.
+        """
         if steps < 0:
             raise ValueError(f"steps must be >= 0, got {steps}.")
-        real = self._check_data(real, "adapt")
+        real = self._check_data(real, "adapt", argument="real")
+        model = self._check_data(model, "adapt", argument="model", with_targets=False)
         mmd_values = []
         for _ in range(steps):
             batch = TensorDict(
@@ -260,16 +269,36 @@ class CVAEModelTrainer:
             getattr(self, name).load_state_dict(state[name])
 
     # -------------------------------------------------------------------------------- internals
-    def _check_data(self, data: TensorDictBase, where: str) -> TensorDictBase:
+    def _check_data(
+        self,
+        data: TensorDictBase,
+        method: str,
+        *,
+        argument: str | None = None,
+        with_targets: bool = True,
+    ) -> TensorDictBase:
+        # Everything is checked before the caller changes any state (normalisers, weights, Adam):
+        # a failure inside torch would leave the model half-updated.
         cvae = self.cvae
+        where = f"CVAEModelTrainer.{method}"
+        if argument is not None:
+            where = f"{where}, argument {argument!r}"
+        if data.batch_size.numel() == 0:
+            raise ValueError(
+                f"{where}: needs at least one row, got batch size {list(data.batch_size)}."
+            )
         if data.ndim != 1:
             data = data.reshape(-1)
-        where = f"CVAEModelTrainer.{where}"
-        check_tensor(data, cvae.observation_key, last_dim=cvae.observation_dim, where=where)
-        check_tensor(data, cvae.action_key, last_dim=cvae.action_dim, where=where)
-        check_tensor(data, cvae.next_observation_key, last_dim=cvae.observation_dim, where=where)
-        check_tensor(data, cvae.reward_key, last_dim=1, where=where)
-        return data.select(*cvae.in_keys)
+        # int data would be cast silently, float64 data fail inside the first layer
+        dtype = next(cvae.parameters()).dtype
+        dims = {cvae.observation_key: cvae.observation_dim, cvae.action_key: cvae.action_dim}
+        if with_targets:
+            dims.update({cvae.next_observation_key: cvae.observation_dim, cvae.reward_key: 1})
+        for key, last_dim in dims.items():
+            check_tensor(
+                data, key, last_dim=last_dim, dtype=dtype, where=where, batch_shape=data.batch_size
+            )
+        return data.select(*dims)
 
     def _fit(
         self,
