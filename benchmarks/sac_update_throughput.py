@@ -8,27 +8,26 @@ transitions. In one process, interleaved over repeats (median reported), after a
     updater_compile  SACUpdater(compile=True)                      (torch.compile, inductor)
     updater_mincut   the same with inductor's default min-cut partitioner (saves bool ReLU masks)
     updater_aot      SACUpdater(compile={"backend": "aot_eager"})  (torch.compile, no codegen)
-    hand_written     plain PyTorch SAC update of the same networks (the reference, ratio 1.0)
+    hand_written     plain PyTorch SAC update of the same networks (the eager reference)
+    hand_written_compile  the same, its loss forward/backward compiled with the inductor options
+                     of SACUpdater(compile=True) (the compiled reference)
 
-Each variant counts updates/s; the ratio is to ``hand_written``. Results and machine details go to
-a JSON file (written to a temporary file, then renamed).
+Each variant counts updates/s; the ratios are to ``hand_written`` and ``hand_written_compile``.
+Results and machine details go to a JSON file (written to a temporary file, then renamed). The
+helpers shared with ``ddpg_update_throughput.py`` are in ``_update_bench.py``.
 
     python benchmarks/sac_update_throughput.py [--threads N] [--repeats 5] [--steps 50]
-        [--out benchmarks/results/sac_update_throughput.json]
+        [--cells 256 256] [--out benchmarks/results/sac_update_throughput.json]
 """
 
 from __future__ import annotations
 
-import argparse
 import copy
 import math
-import statistics
-import time
-import traceback
 from collections.abc import Callable
 
 import torch
-from _report import machine_info, write_json
+from _update_bench import add_compiled, common_args, measure_and_report, random_batches, with_params
 from tensordict import TensorDict
 from torch import nn
 from torch.nn import functional as F
@@ -36,6 +35,7 @@ from torchrl.data import Bounded
 from torchrl.objectives import SACLoss, SoftUpdate, ValueEstimators
 
 from torchrl_cvae.modules.sac_networks import make_sac_actor, make_sac_qvalue
+from torchrl_cvae.trainers.compile_options import inductor_compile_kwargs
 from torchrl_cvae.trainers.sac_updater import SACUpdater
 
 OBS, ACT, CELLS = 11, 3, (256, 256)
@@ -51,7 +51,9 @@ class HandWrittenSAC:
     Same objective as ``SACLoss`` v2: the three losses are computed from the pre-update
     parameters, summed and back-propagated once; the actor loss reads the critics through
     detached weights. Noise is drawn in SACLoss' order (next-state actions first), so with the
-    same seed the two give the same numbers.
+    same seed the two give the same numbers. With ``compile=True``, :meth:`losses` (and through
+    AOTAutograd its backward) is compiled with the inductor options of ``SACUpdater(compile=True)``;
+    the optimiser steps and the target update stay eager, as in the updater.
     """
 
     def __init__(
@@ -65,6 +67,7 @@ class HandWrittenSAC:
         gamma: float = 0.99,
         tau: float = 0.005,
         lr: float = 3e-4,
+        compile: bool = False,
     ) -> None:
         self.policy, self.critics = policy, nn.ModuleList([q1, q2])
         self.targets = copy.deepcopy(self.critics).requires_grad_(False)
@@ -73,6 +76,9 @@ class HandWrittenSAC:
         self.actor_optim = torch.optim.Adam(self.policy.parameters(), lr=lr)
         self.critic_optim = torch.optim.Adam(self.critics.parameters(), lr=lr)
         self.alpha_optim = torch.optim.Adam([self.log_alpha], lr=lr)
+        self._losses = self.losses
+        if compile:
+            self._losses = torch.compile(self.losses, **inductor_compile_kwargs({}))
 
     def sample(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         loc, raw_scale = self.policy(obs).chunk(2, -1)
@@ -84,11 +90,16 @@ class HandWrittenSAC:
         log_det = 2.0 * (math.log(2.0) - pre_tanh - F.softplus(-2.0 * pre_tanh))  # log|d tanh|
         return torch.tanh(pre_tanh), (normal_lp - log_det).sum(-1)
 
-    def update(self, batch: TensorDict) -> dict[str, torch.Tensor]:
-        obs, action = batch["observation"], batch["action"]
-        next_obs = batch["next", "observation"]
-        reward = batch["next", "reward"].squeeze(-1)
-        not_terminated = (~batch["next", "terminated"]).squeeze(-1).float()
+    def losses(
+        self,
+        obs: torch.Tensor,
+        action: torch.Tensor,
+        next_obs: torch.Tensor,
+        reward: torch.Tensor,
+        terminated: torch.Tensor,
+    ) -> tuple[torch.Tensor, ...]:
+        reward = reward.squeeze(-1)
+        not_terminated = (~terminated).squeeze(-1).float()
         alpha = self.log_alpha.detach().exp()
         with torch.no_grad():
             next_action, next_lp = self.sample(next_obs)
@@ -109,6 +120,16 @@ class HandWrittenSAC:
         ).squeeze(-1)
         loss_actor = (alpha * log_prob - q_pi).mean()
         loss_alpha = -(self.log_alpha * (log_prob.detach() + self.target_entropy)).mean()
+        return loss_q, loss_actor, loss_alpha, alpha
+
+    def update(self, batch: TensorDict) -> dict[str, torch.Tensor]:
+        loss_q, loss_actor, loss_alpha, alpha = self._losses(
+            batch["observation"],
+            batch["action"],
+            batch["next", "observation"],
+            batch["next", "reward"],
+            batch["next", "terminated"],
+        )
         for optim in (self.actor_optim, self.critic_optim, self.alpha_optim):
             optim.zero_grad(set_to_none=True)
         (loss_q + loss_actor + loss_alpha).backward()
@@ -125,24 +146,20 @@ class HandWrittenSAC:
         }
 
 
-def _with_params(module: nn.Module, params: TensorDict) -> nn.Module:
-    """A copy of ``module`` whose parameters are fresh clones of ``params`` (keys = module paths)."""
-    module = copy.deepcopy(module)
-    for key, value in params.items(True, True):
-        owner = module.get_submodule(".".join(key[:-1]))
-        setattr(owner, key[-1], nn.Parameter(value.detach().clone()))
-    return module
-
-
 def hand_written_from(
-    updater: SACUpdater, *, gamma: float = 0.99, tau: float = 0.005, lr: float = 3e-4
+    updater: SACUpdater,
+    *,
+    gamma: float = 0.99,
+    tau: float = 0.005,
+    lr: float = 3e-4,
+    compile: bool = False,
 ) -> HandWrittenSAC:
     """A :class:`HandWrittenSAC` with exactly the parameters of ``updater`` (online and target)."""
     loss = updater.loss_module
-    actor = _with_params(loss.get_stateful_net("actor_network"), loss.actor_network_params)
+    actor = with_params(loss.get_stateful_net("actor_network"), loss.actor_network_params)
     policy = actor.module[0].module[0]  # the MLP in front of NormalParamExtractor
     template = loss.get_stateful_net("qvalue_network")
-    q1, q2 = (_with_params(template, loss.qvalue_network_params[i]).module for i in range(2))
+    q1, q2 = (with_params(template, loss.qvalue_network_params[i]).module for i in range(2))
     hand = HandWrittenSAC(
         policy,
         q1,
@@ -152,20 +169,21 @@ def hand_written_from(
         tau=tau,
         lr=lr,
         target_entropy=loss.target_entropy.item(),
+        compile=compile,
     )
     targets = [
-        _with_params(template, loss.target_qvalue_network_params[i]).module for i in range(2)
+        with_params(template, loss.target_qvalue_network_params[i]).module for i in range(2)
     ]
     hand.targets = nn.ModuleList(targets).requires_grad_(False)
     return hand
 
 
-def stock_loop(seed: int) -> Callable[[TensorDict], object]:
+def stock_loop(seed: int, cells: tuple[int, ...] = CELLS) -> Callable[[TensorDict], object]:
     torch.manual_seed(seed)
     spec = Bounded(-1.0, 1.0, shape=(ACT,))
     loss = SACLoss(
-        make_sac_actor(OBS, spec),
-        make_sac_qvalue(OBS, ACT),
+        make_sac_actor(OBS, spec, num_cells=cells),
+        make_sac_qvalue(OBS, ACT, num_cells=cells),
         num_qvalue_nets=2,
         loss_function="l2",
         delay_qvalue=True,
@@ -191,54 +209,27 @@ def stock_loop(seed: int) -> Callable[[TensorDict], object]:
     return update
 
 
-def make_updater(seed: int, compile: bool | dict) -> SACUpdater:
+def make_updater(
+    seed: int, compile: bool | dict, cells: tuple[int, ...] = CELLS
+) -> SACUpdater:
     torch.manual_seed(seed)
     spec = Bounded(-1.0, 1.0, shape=(ACT,))
     return SACUpdater(
-        make_sac_actor(OBS, spec, num_cells=CELLS),
-        make_sac_qvalue(OBS, ACT, num_cells=CELLS),
+        make_sac_actor(OBS, spec, num_cells=cells),
+        make_sac_qvalue(OBS, ACT, num_cells=cells),
         action_spec=spec,
         compile=compile,
     )
 
 
-def random_batches(n: int, batch_size: int) -> list[TensorDict]:
-    def one() -> TensorDict:
-        flags = torch.rand(batch_size, 1) < 0.05
-        return TensorDict(
-            observation=torch.randn(batch_size, OBS),
-            action=torch.rand(batch_size, ACT) * 2 - 1,
-            next=TensorDict(
-                observation=torch.randn(batch_size, OBS),
-                reward=torch.randn(batch_size, 1),
-                done=flags,
-                terminated=flags.clone(),
-                batch_size=[batch_size],
-            ),
-            batch_size=[batch_size],
-        )
-
-    return [one() for _ in range(n)]
-
-
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", default="benchmarks/results/sac_update_throughput.json")
-    parser.add_argument(
-        "--threads", type=int, default=None, help="torch threads (default: torch's)"
-    )
-    parser.add_argument("--batch-size", type=int, default=256)
-    parser.add_argument("--repeats", type=int, default=5)
-    parser.add_argument("--steps", type=int, default=50, help="updates per timed repeat")
-    parser.add_argument("--warmup", type=int, default=10)
-    args = parser.parse_args()
-    if args.threads is not None:
-        torch.set_num_threads(args.threads)
-    batches = random_batches(8, args.batch_size)
+    args = common_args(__doc__.splitlines()[0], "benchmarks/results/sac_update_throughput.json")
+    cells = tuple(args.cells)
+    batches = random_batches(8, args.batch_size, OBS, ACT)
 
     variants: dict[str, Callable] = {
-        "stock": stock_loop(0),
-        "updater": make_updater(0, False).update,
+        "stock": stock_loop(0, cells),
+        "updater": make_updater(0, False, cells).update,
     }
     compile_info: dict[str, dict] = {}
     compiled_variants = (
@@ -247,65 +238,25 @@ def main() -> None:
         ("updater_aot", {"backend": "aot_eager"}),
     )
     for name, option in compiled_variants:
-        start = time.perf_counter()
-        try:
-            fn = make_updater(0, option).update
-            for i in range(3):  # first calls compile (and may recompile once)
-                fn(batches[i])
-            variants[name] = fn
-            compile_info[name] = {"ok": True, "compile_s": round(time.perf_counter() - start, 2)}
-        except Exception as err:  # report, don't hide: torch.compile may not work on every CPU
-            compile_info[name] = {
-                "ok": False,
-                "error": f"{type(err).__name__}: {err}",
-                "traceback": traceback.format_exc(limit=3),
-            }
+        add_compiled(
+            variants,
+            compile_info,
+            name,
+            lambda option=option: make_updater(0, option, cells).update,
+            batches,
+        )
     torch.manual_seed(0)
-    variants["hand_written"] = hand_written_from(make_updater(0, False)).update
-
-    for fn in variants.values():
-        for i in range(args.warmup):
-            fn(batches[i % len(batches)])
-    rates: dict[str, list[float]] = {name: [] for name in variants}
-    for _ in range(args.repeats):  # interleaved: every variant sees the same machine load
-        for name, fn in variants.items():
-            start = time.perf_counter()
-            for i in range(args.steps):
-                fn(batches[i % len(batches)])
-            rates[name].append(args.steps / (time.perf_counter() - start))
-
-    reference = statistics.median(rates["hand_written"])
-    results = {
-        name: {
-            "updates_per_s": round(statistics.median(r), 1),
-            "ratio_to_hand_written": round(statistics.median(r) / reference, 3),
-            "all_repeats": [round(x, 1) for x in r],
-        }
-        for name, r in rates.items()
-    }
-    print(
-        f"threads={torch.get_num_threads()} batch={args.batch_size} "
-        f"repeats={args.repeats}x{args.steps} updates"
+    variants["hand_written"] = hand_written_from(make_updater(0, False, cells)).update
+    add_compiled(
+        variants,
+        compile_info,
+        "hand_written_compile",
+        lambda: hand_written_from(make_updater(0, False, cells), compile=True).update,
+        batches,
     )
-    print(f"{'variant':<16} {'updates/s':>10} {'ratio':>7}")
-    for name, row in results.items():
-        print(f"{name:<16} {row['updates_per_s']:>10.1f} {row['ratio_to_hand_written']:>7.3f}")
-    for name, info in compile_info.items():
-        print(f"{name}: " + (f"compiled in {info['compile_s']} s" if info["ok"] else info["error"]))
+    config = {"observation_dim": OBS, "action_dim": ACT}
+    measure_and_report("sac_update_throughput", args, config, variants, compile_info, batches)
 
-    payload = {
-        "benchmark": "sac_update_throughput",
-        "config": {
-            "observation_dim": OBS,
-            "action_dim": ACT,
-            "num_cells": list(CELLS),
-            **vars(args),
-        },
-        "machine": machine_info(),
-        "results": results,
-        "compile": compile_info,
-    }
-    write_json(payload, args.out)
 
 if __name__ == "__main__":
     main()

@@ -1,14 +1,20 @@
-# CVAE-MBPO (Algorithm 1 of the paper; method.md §4-5, §8). Every value is validated against
-# the schema in sota_scripts/mbpo_config.py before any work starts.
+# Model-based (and model-free) RL through one loop: docs/method.md. Every value lives in exactly one
+# YAML file of this tree; sota_scripts/mbpo_config.py holds the types and checks, applied before
+# any work starts.
 defaults:
   - _self_
-  - task: inverted_pendulum   # configs/task/*.yaml
-  - algorithm: cvae_mbpo      # cvae_mbpo | cvae_no_adapt
-  - model: cvae               # the world model and its training round
-  - sac: default              # SAC agent and updates
-  - rollout: default          # branched model rollouts and the model buffer
+  - task: inverted_pendulum   # configs/task/*.yaml: the loop values of one task
+  - model: cvae               # the world model and its training round (the algorithm picks it)
+  - adaptation: mmd           # model adaptation (the algorithm picks it, or none)
+  - policy: sac               # the policy learner (the algorithm picks it)
+  - rollout: default          # branched model rollouts, the model buffer, real_ratio
+  - algorithm: cvae_mbpo      # cvae_mbpo | cvae_no_adapt | mbpo | ampo | sac | ddpg
+  - optional overrides: ${algorithm}_${task}  # values of one (algorithm, task) pair
   - logger: csv               # csv | wandb
   - preset: paper             # paper (150-step episodes) | standard | smoke (preset last: it wins)
+  - optional preset_model: ${preset}_${model}            # the preset's values of the parts
+  - optional preset_adaptation: ${preset}_${adaptation}  # an algorithm may not have
+  - optional preset_rollout: ${preset}_${rollout}
   - override hydra/job_logging: none     # the run writes its own files in run_dir, after
   - override hydra/hydra_logging: none   # validation; Hydra writes nothing
 
@@ -22,10 +28,10 @@ eval_episodes: 5              # complete deterministic episodes per evaluation
 checkpoint_every_epochs: 4    # also at the end; 0 = only at the end
 resume: false                 # continue the run found in run_dir
 run_dir: runs/${task.name}/${algorithm.name}/seed${seed}
-max_consecutive_nonfinite: 100  # non-finite SAC updates in a row before the run stops
+max_consecutive_nonfinite: 100  # non-finite policy updates in a row before the run stops
 max_nonfinite_env_steps: 100  # real transitions with NaN/inf (dropped, counted) before it stops
 progress: true                # tqdm progress bar (false for sweeps)
-compile: true                 # torch.compile the SAC loss (inductor; eager if compilation fails)
+compile: true                 # torch.compile the policy loss (inductor; eager if compilation fails)
 
 hydra:
   output_subdir: null         # the resolved config is saved as <run_dir>/config.yaml instead

@@ -1,12 +1,18 @@
-"""CVAE-MBPO: Algorithm 1 of the paper with TorchRL components (method.md §4-5, §8).
+"""Model-based RL with a CVAE world model, and its baselines, through one loop (docs/method.md).
 
-    python sota_scripts/cvae_mbpo.py                        # InvertedPendulum, 150-step episodes
+    python sota_scripts/cvae_mbpo.py                        # CVAE-MBPO, InvertedPendulum, 150 steps
     python sota_scripts/cvae_mbpo.py task=hopper seed=1      # any task of configs/task
-    python sota_scripts/cvae_mbpo.py algorithm=cvae_no_adapt # the ablation without MMD
+    python sota_scripts/cvae_mbpo.py algorithm=mbpo          # cvae_mbpo | cvae_no_adapt | mbpo |
+                                                             #   ampo | sac | ddpg
     python sota_scripts/cvae_mbpo.py preset=smoke            # under a minute on 2 CPU cores
     python sota_scripts/cvae_mbpo.py resume=true             # continue the run in run_dir
 
-Each evaluation appends a row to <run_dir>/metrics.csv (columns: mbpo_utils.COLUMNS); the
+The loop is MBPO's (Janner et al. 2019, Algorithm 2), which the paper's Algorithm 1 follows: real
+steps into D_env; every ``model_train_freq`` steps a model round, branched rollouts into D_model
+and (with an adapter) model adaptation; G policy updates per real step on mixed batches. An
+algorithm without a world model skips the model block and learns on real data only.
+
+Each evaluation appends a row to <run_dir>/metrics.csv (columns: mbpo_utils.csv_columns); the
 resolved config is <run_dir>/config.yaml, the checkpoint <run_dir>/checkpoint.pt.
 """
 
@@ -19,20 +25,20 @@ import warnings
 
 import hydra
 import torch
+from algorithms import make_recipe
 from mbpo_config import ConfigError, validate
 from mbpo_utils import (
-    COLUMNS,
-    SAC_METRICS,
     Cadence,
+    LoopState,
     PhaseTimer,
+    check_consecutive_skips,
+    check_nonfinite_env_steps,
+    csv_columns,
     evaluate,
     make_buffers,
     make_collector,
     make_env,
-    make_model_trainer,
-    make_sac,
     make_wandb_logger,
-    make_world_model,
     restore_run_state,
     run_state,
 )
@@ -56,166 +62,107 @@ warnings.filterwarnings("ignore", message=".*inline_inbuilt_nn_modules is deprec
 
 def train(cfg: DictConfig) -> str:
     # ---------------------------------------------------------------------------- setup
-    device = torch.device(
-        "cuda"
-        if cfg.device == "auto" and torch.cuda.is_available()
-        else "cpu"
-        if cfg.device == "auto"
-        else cfg.device
-    )
+    auto = "cuda" if torch.cuda.is_available() else "cpu"
+    device = torch.device(auto if cfg.device == "auto" else cfg.device)
     files = prepare_run_dir(cfg)  # refuses before any work; writes config.yaml
     torch.manual_seed(cfg.seed)
 
     # ---------------------------------------------------------------------------- build
     train_env = make_env(cfg, cfg.seed, device)
     eval_env = make_env(cfg, cfg.seed + 10_000, device)
-    model_env = make_world_model(cfg, train_env, device)
-    model_trainer = make_model_trainer(cfg, model_env)
-    actor, sac = make_sac(cfg, train_env, device)
+    recipe = make_recipe(cfg, train_env, device)
+    updater, policy_keys = recipe.updater, recipe.updater.metric_keys
     real_rb, model_rb = make_buffers(cfg, device)
-    collector = make_collector(cfg, train_env, actor, device)
-    metrics_csv = MetricsCSV(files.metrics, COLUMNS)
+    collector = make_collector(cfg, train_env, recipe.exploration_policy, device)
+    metrics_csv = MetricsCSV(files.metrics, csv_columns(recipe))
     wandb = make_wandb_logger(cfg, files.run_dir) if cfg.logger.backend == "wandb" else None
-    cadence, timer = Cadence(cfg), PhaseTimer()
-    counters = dict(
-        env_steps=0,
-        sac_updates=0,
-        model_rounds=0,
-        nonfinite_predictions=0,
-        nonfinite_env_steps=0,
-        wall_time=0.0,
-    )
-    # What the loop accumulates towards the next CSV row; checkpointed, so that a run resumed
-    # from a checkpoint between two rows writes the same next row as an uninterrupted one.
-    loop = dict(model_metrics={}, sac_sums={}, sac_count=0, episode_return=float("nan"))
-    # What a checkpoint holds (besides the counters), by name.
-    parts = dict(
-        model_env=model_env,
-        model_trainer=model_trainer,
-        sac=sac,
+    cadence, timer, loop = Cadence(cfg), PhaseTimer(), LoopState()
+    checkpointed = dict(
+        parts=recipe.stateful_parts(),
         real_rb=real_rb,
         model_rb=model_rb,
         collector=collector,
         metrics_csv=metrics_csv,
     )
     if cfg.resume:
-        saved_counters, saved_loop = restore_run_state(
-            load_run_checkpoint(files.checkpoint), **parts
-        )
-        counters |= saved_counters
-        loop = saved_loop or loop
-        timer.seconds.update(loop.pop("phase_seconds", {}))
-    utd, batch_size, real_ratio = cfg.sac.utd_ratio, cfg.sac.batch_size, cfg.sac.real_ratio
+        restore_run_state(load_run_checkpoint(files.checkpoint), loop=loop, **checkpointed)
+    batch_size = cfg.policy.batch_size
 
     def save() -> None:
-        loop["phase_seconds"] = dict(timer.seconds)
-        save_checkpoint(files.checkpoint, run_state(counters=counters, loop=loop, **parts))
-        del loop["phase_seconds"]
+        save_checkpoint(files.checkpoint, run_state(loop=loop, **checkpointed))
 
     # ---------------------------------------------------------------------------- loop
     bar = tqdm(
         total=cfg.total_frames,
-        initial=counters["env_steps"],
+        initial=loop.env_steps,
         disable=not cfg.progress,
         desc=f"{cfg.algorithm.name}/{cfg.task.name}",
         unit="step",
     )
-    start_wall, collected = time.perf_counter() - counters["wall_time"], iter(collector)
-    while counters["env_steps"] < cfg.total_frames:
-        # Real env steps -> real buffer (D_env).
+    start_wall, collected = time.perf_counter() - loop.wall_time, iter(collector)
+    while loop.env_steps < cfg.total_frames:
+        # Real env steps -> real buffer (D_env); non-finite ones are dropped and counted.
         with timer("env"):
             batch = next(collected).reshape(-1)
             kept, dropped = drop_nonfinite(batch.select(*TRANSITION_KEYS))
             if len(kept):
                 real_rb.extend(kept)
-        env_steps = counters["env_steps"] = counters["env_steps"] + batch.numel()
+        loop.env_steps += batch.numel()
         done = batch["next", "done"].squeeze(-1)
         if done.any():
-            loop["episode_return"] = batch["next", "episode_reward"][done][-1].item()
-        if dropped:  # NonFiniteGuard ended those episodes; the transitions never enter D_env
-            counters["nonfinite_env_steps"] += dropped
-            if counters["nonfinite_env_steps"] > cfg.max_nonfinite_env_steps:
-                raise FloatingPointError(
-                    f"the real env returned {counters['nonfinite_env_steps']} non-finite "
-                    f"transitions (max_nonfinite_env_steps={cfg.max_nonfinite_env_steps}); check "
-                    f"the simulator and its wrappers. The last checkpoint ({files.checkpoint}) "
-                    "holds the state before."
-                )
-        epoch = cadence.epoch(env_steps)
+            loop.episode_return = batch["next", "episode_reward"][done][-1].item()
+        loop.nonfinite_env_steps += dropped
+        check_nonfinite_env_steps(
+            loop.nonfinite_env_steps, cfg.max_nonfinite_env_steps, files.checkpoint
+        )
+        env_steps, epoch = loop.env_steps, cadence.epoch(loop.env_steps)
 
-        if cadence.should_train_model(env_steps):
-            # Model-training round (§4 steps 1-4) on all real data.
-            real = real_rb[:]  # all real transitions, for training and for adaptation
+        if recipe.has_world_model and cadence.should_train_model(env_steps):
+            # Model-training round on all real data.
+            real = real_rb[:]
             with timer("model_train"):
-                model_metrics = loop["model_metrics"] = model_trainer.train(real)
+                loop.model_metrics = recipe.model_trainer.train(real)
             # Branched rollouts of k steps from real start states -> model buffer (D_model).
             with timer("rollout"):
-                k = rollout_length(epoch, cfg.rollout.schedule)
-                fake = branched_rollout(model_env, actor, real_rb.sample(cfg.rollout.batch_size), k)
-                fake, dropped = drop_nonfinite(fake)
-                counters["nonfinite_predictions"] += dropped
+                k = rollout_length(epoch, cfg.task.rollout_schedule)
+                starts = real_rb.sample(cfg.rollout.batch_size)
+                fake, dropped = drop_nonfinite(
+                    branched_rollout(recipe.model_env, recipe.policy, starts, k)
+                )
+                loop.nonfinite_predictions += dropped
                 model_rb.extend(fake)
-            model_metrics["rollout_length"] = k
-            counters["model_rounds"] += 1
-            # MMD adaptation (§4 step 5, eq. 10): prior features of simulated (s, a) -> real.
-            stop = cfg.model.mmd.stop_epoch
-            if cfg.algorithm.mmd_adaptation and (stop is None or epoch < stop):
+            loop.model_metrics["rollout_length"] = k
+            loop.model_rounds += 1
+            # Model adaptation: simulated (s, a) features pulled towards real ones.
+            if recipe.adapter is not None and cadence.should_adapt(epoch):
                 with timer("adapt"):
-                    model_metrics.update(
-                        model_trainer.adapt(
-                            real,
-                            model_rb[:].select("observation", "action"),
-                            steps=cfg.model.mmd.steps,
-                        )
+                    simulated = model_rb[:].select("observation", "action")
+                    loop.model_metrics |= recipe.adapter.adapt(
+                        real, simulated, steps=cfg.adaptation.steps
                     )
 
         if cadence.should_update_policy(env_steps):
-            # G SAC updates per env step, each on an exact real_ratio mix of real and model data.
-            with timer("sac"):
-                for _ in range(batch.numel() * utd):
-                    out = sac.update(sample_mixed(real_rb, model_rb, batch_size, real_ratio))
-                    if not out["skipped"]:
-                        for key in SAC_METRICS:
-                            loop["sac_sums"][key] = loop["sac_sums"].get(key, 0.0) + out[key]
-                        loop["sac_count"] += 1
-                    elif sac.consecutive_skips >= cfg.max_consecutive_nonfinite:
-                        raise FloatingPointError(
-                            f"{sac.consecutive_skips} SAC updates in a row had non-finite losses "
-                            f"or gradients (max_consecutive_nonfinite={cfg.max_consecutive_nonfinite});"
-                            f" the last checkpoint ({files.checkpoint}) holds the last finite state."
-                        )
-                counters["sac_updates"] += batch.numel() * utd
+            # G policy updates per env step, each on an exact real_ratio mix of real and model data.
+            with timer("policy"):
+                for _ in range(batch.numel() * recipe.utd_ratio):
+                    mixed = sample_mixed(real_rb, model_rb, batch_size, recipe.real_ratio)
+                    loop.add_policy_metrics(updater.update(mixed), policy_keys)
+                    check_consecutive_skips(
+                        updater, cfg.max_consecutive_nonfinite, files.checkpoint
+                    )
+                loop.policy_updates += batch.numel() * recipe.utd_ratio
             collector.update_policy_weights_()
 
         if cadence.should_evaluate(env_steps):
             with timer("eval"):
-                row = evaluate(eval_env, actor, episodes=cfg.eval_episodes, seed=cfg.seed + 10_000)
-            counters["wall_time"] = time.perf_counter() - start_wall
-            row.update(
-                {
-                    "env_steps": env_steps,
-                    "epoch": epoch,
-                    "train/episode_return": loop["episode_return"],
-                    "train/nonfinite_env_steps": counters["nonfinite_env_steps"],
-                    "sac/updates": counters["sac_updates"],
-                    "sac/skipped_updates": sac.skipped_updates,
-                    "model/rounds": counters["model_rounds"],
-                    "model/buffer_size": len(model_rb),
-                    "model/nonfinite_predictions": counters["nonfinite_predictions"],
-                    "wall_time": counters["wall_time"],
-                },
-                **{f"sac/{k}": float(v) / loop["sac_count"] for k, v in loop["sac_sums"].items()},
-                **{
-                    f"model/{k}": v
-                    for k, v in loop["model_metrics"].items()
-                    if f"model/{k}" in COLUMNS
-                },
-                **timer.pop(),
-            )
+                row = evaluate(
+                    eval_env, recipe.policy, episodes=cfg.eval_episodes, seed=cfg.seed + 10_000
+                )
+            loop.wall_time = time.perf_counter() - start_wall
+            row |= loop.pop_row(epoch=epoch, updater=updater, model_rb=model_rb) | timer.pop()
             metrics_csv.write(row)
             if wandb is not None:
                 wandb.log_metrics({k: v for k, v in row.items() if v == v}, step=env_steps)
-            loop["sac_sums"], loop["sac_count"] = {}, 0
             bar.set_postfix(
                 eval_return=f"{row['eval/return_mean']:.1f}",
                 epoch=epoch,
@@ -226,7 +173,7 @@ def train(cfg: DictConfig) -> str:
             save()
 
     # ---------------------------------------------------------------------------- teardown
-    counters["wall_time"] = time.perf_counter() - start_wall
+    loop.wall_time = time.perf_counter() - start_wall
     save()
     bar.close()
     collector.shutdown()

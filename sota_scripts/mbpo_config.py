@@ -1,21 +1,27 @@
 """The config schema of ``cvae_mbpo.py``: types, allowed values and checks, applied before any work.
 
-``validate(cfg)`` merges the composed Hydra config into the structured schema below, so an unknown
-key or a wrong type stops the run with the key's full name, and then checks the values (positive
-budgets, ratios in [0, 1], known task, divisibility of the cadences) with messages that name the
-key and what is allowed.
+Values live in the YAML tree (``configs/``), each in exactly one file; this module holds only their
+types (every field is ``MISSING`` here) and the checks. ``validate(cfg)`` merges the composed Hydra
+config into the schema, so an unknown key, a missing value or a wrong type stops the run with the
+key's full name, and then checks the values (positive budgets, ratios in [0, 1], known task,
+divisibility of the cadences, parts that fit together) with messages that name the key and what
+is allowed.
+
+The optional parts are typed by their ``name``: ``model`` is a :class:`CVAEModelConfig` or an
+:class:`EnsembleModelConfig`, ``policy`` a :class:`SACConfig` or a :class:`DDPGConfig`,
+``adaptation`` an :class:`MMDConfig`; an algorithm without a world model has no ``model``,
+``adaptation`` or ``rollout`` section at all.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import MISSING, DictConfig, OmegaConf
 from omegaconf.errors import ConfigKeyError, OmegaConfBaseException
 
 from torchrl_cvae.envs.tasks import TASKS
-from torchrl_cvae.envs.termination import get_termination_fn
 
 
 class ConfigError(ValueError):
@@ -24,115 +30,147 @@ class ConfigError(ValueError):
 
 @dataclass
 class TaskConfig:
-    name: str = "inverted_pendulum"
-    env_id: str = "InvertedPendulum-v5"
-    observation_dim: int = 4
-    action_dim: int = 1
-    default_max_episode_steps: int = 1000
-    max_episode_steps: int = 150
-    termination_fn: str | None = None
-    target_entropy: float = -1.0
-    utd_ratio: int = 10
-    init_random_frames: int = 500
-    epoch_length: int = 250
-    model_train_freq: int = 250
-    rollout_schedule: list[int] = field(default_factory=lambda: [1, 15, 1, 1])
+    name: str = MISSING
+    max_episode_steps: int | None = MISSING
+    target_entropy: float = MISSING
+    utd_ratio: int = MISSING
+    model_free_utd_ratio: int = MISSING
+    init_random_frames: int = MISSING
+    epoch_length: int = MISSING
+    model_train_freq: int = MISSING
+    rollout_schedule: list[int] = MISSING
 
 
 @dataclass
 class AlgorithmConfig:
-    name: str = "cvae_mbpo"
-    mmd_adaptation: bool = True
+    name: str = MISSING
+
+
+@dataclass
+class CVAEModelConfig:
+    name: str = MISSING
+    latent_dim: int | None = MISSING
+    encoder_cells: list[int] = MISSING
+    prior_cells: list[int] = MISSING
+    decoder_cells: list[int] = MISSING
+    normalize_targets: bool = MISSING
+    lr: float = MISSING
+    weight_decay: float = MISSING
+    batch_size: int = MISSING
+    holdout_ratio: float = MISSING
+    max_holdout: int = MISSING
+    max_epochs: int = MISSING
+    patience: int = MISSING
+    min_improvement: float = MISSING
+    early_stopping_metric: str = MISSING
+    distill: bool = MISSING
+    finetune_nll: bool = MISSING
+    kl_coeff: float = MISSING
+    num_samples: int = MISSING
+    bound_coeff: float = MISSING
+
+
+@dataclass
+class EnsembleModelConfig:
+    name: str = MISSING
+    num_members: int = MISSING
+    num_elites: int = MISSING
+    num_cells: list[int] = MISSING
+    weight_decays: list[float] = MISSING
+    normalize_targets: bool = MISSING
+    rollout_mode: str = MISSING
+    lr: float = MISSING
+    batch_size: int = MISSING
+    holdout_ratio: float = MISSING
+    max_holdout: int = MISSING
+    max_epochs: int = MISSING
+    patience: int = MISSING
+    min_improvement: float = MISSING
+    bound_coeff: float = MISSING
+    bootstrap: bool = MISSING
 
 
 @dataclass
 class MMDConfig:
-    steps: int = 50
-    lr: float = 1e-4
-    beta1: float = 0.5
-    coeff: float = 1.0
-    feature: str = "mean"
-    update: str = "prior"
-    bandwidths: list[float] = field(default_factory=list)
-    stop_epoch: int | None = None
-
-
-@dataclass
-class ModelConfig:
-    latent_dim: int | None = None
-    encoder_cells: list[int] = field(default_factory=lambda: [200, 200, 200])
-    prior_cells: list[int] = field(default_factory=lambda: [200, 200, 200])
-    decoder_cells: list[int] = field(default_factory=lambda: [200, 200])
-    normalize_targets: bool = True
-    lr: float = 1e-3
-    weight_decay: float = 0.0
-    batch_size: int = 256
-    holdout_ratio: float = 0.2
-    max_holdout: int = 5000
-    max_epochs: int = 100
-    patience: int = 5
-    min_improvement: float = 0.01
-    early_stopping_metric: str = "mse"
-    distill: bool = True
-    finetune_nll: bool = True
-    kl_coeff: float = 1.0
-    num_samples: int = 1
-    bound_coeff: float = 0.01
-    mmd: MMDConfig = field(default_factory=MMDConfig)
+    name: str = MISSING
+    steps: int = MISSING
+    batch_size: int = MISSING
+    lr: float = MISSING
+    beta1: float = MISSING
+    coeff: float = MISSING
+    bandwidths: list[float] = MISSING
+    stop_epoch: int | None = MISSING
+    feature: str = MISSING
+    update: str = MISSING
 
 
 @dataclass
 class SACConfig:
-    num_cells: list[int] = field(default_factory=lambda: [256, 256])
-    lr: float = 3e-4
-    gamma: float = 0.99
-    tau: float = 5e-3
-    batch_size: int = 256
-    real_ratio: float = 0.05
-    alpha_init: float = 1.0
-    utd_ratio: int = 10
-    target_entropy: float = -1.0
+    name: str = MISSING
+    num_cells: list[int] = MISSING
+    lr: float = MISSING
+    gamma: float = MISSING
+    tau: float = MISSING
+    batch_size: int = MISSING
+    alpha_init: float = MISSING
+
+
+@dataclass
+class DDPGConfig:
+    name: str = MISSING
+    num_cells: list[int] = MISSING
+    lr: float = MISSING
+    gamma: float = MISSING
+    tau: float = MISSING
+    batch_size: int = MISSING
+    noise_sigma: float = MISSING
 
 
 @dataclass
 class RolloutConfig:
-    batch_size: int = 100_000
-    schedule: list[int] = field(default_factory=lambda: [1, 15, 1, 1])
-    retain_epochs: int = 1
-    model_train_freq: int = 250
-    epoch_length: int = 250
-    init_random_frames: int = 500
+    batch_size: int = MISSING
+    retain_epochs: int = MISSING
+    real_ratio: float = MISSING
 
 
 @dataclass
 class LoggerConfig:
-    backend: str = "csv"
-    project: str = "torchrl_cvae"
-    mode: str = "offline"
+    backend: str = MISSING
+    project: str = MISSING
+    mode: str = MISSING
 
 
 @dataclass
 class RunConfig:
-    task: TaskConfig = field(default_factory=TaskConfig)
-    algorithm: AlgorithmConfig = field(default_factory=AlgorithmConfig)
-    model: ModelConfig = field(default_factory=ModelConfig)
-    sac: SACConfig = field(default_factory=SACConfig)
-    rollout: RolloutConfig = field(default_factory=RolloutConfig)
-    logger: LoggerConfig = field(default_factory=LoggerConfig)
-    seed: int = 0
-    device: str = "cpu"
-    total_frames: int = 7500
-    frames_per_batch: int = 10
-    num_collectors: int = 1
-    eval_every: int = 250
-    eval_episodes: int = 5
-    checkpoint_every_epochs: int = 4
-    resume: bool = False
-    run_dir: str = "runs"
-    max_consecutive_nonfinite: int = 100
-    max_nonfinite_env_steps: int = 100
-    progress: bool = True
-    compile: bool = True
+    task: TaskConfig = MISSING
+    algorithm: AlgorithmConfig = MISSING
+    policy: Any = MISSING  # typed by policy.name: PARTS["policy"]
+    model: Any = None  # typed by model.name: PARTS["model"]; None: model-free
+    adaptation: Any = None  # typed by adaptation.name: PARTS["adaptation"]; None: no adaptation
+    rollout: RolloutConfig | None = None
+    logger: LoggerConfig = MISSING
+    seed: int = MISSING
+    device: str = MISSING
+    total_frames: int = MISSING
+    frames_per_batch: int = MISSING
+    num_collectors: int = MISSING
+    eval_every: int = MISSING
+    eval_episodes: int = MISSING
+    checkpoint_every_epochs: int = MISSING
+    resume: bool = MISSING
+    run_dir: str = MISSING
+    max_consecutive_nonfinite: int = MISSING
+    max_nonfinite_env_steps: int = MISSING
+    progress: bool = MISSING
+    compile: bool = MISSING
+
+
+#: The schema of each optional part, by its ``name``.
+PARTS: dict[str, dict[str, type]] = {
+    "model": {"cvae": CVAEModelConfig, "ensemble": EnsembleModelConfig},
+    "policy": {"sac": SACConfig, "ddpg": DDPGConfig},
+    "adaptation": {"mmd": MMDConfig},
+}
 
 
 def _choice(key: str, value: Any, allowed) -> None:
@@ -150,78 +188,158 @@ def _multiple(key: str, value: int, base_key: str, base: int) -> None:
         raise ConfigError(f"{key}={value} must be a multiple of {base_key}={base}.")
 
 
-def validate(cfg: DictConfig) -> DictConfig:
-    """Return ``cfg`` merged into the schema, or raise :class:`ConfigError` naming the bad key."""
+def _merge(schema: type, cfg: Any, prefix: str = "") -> DictConfig:
+    """``cfg`` merged into ``schema``, with errors that name the key's full path."""
     try:
-        hydra_free = OmegaConf.masked_copy(cfg, [k for k in cfg.keys() if k != "hydra"])
-        typed = OmegaConf.merge(OmegaConf.structured(RunConfig), hydra_free)
-        OmegaConf.resolve(typed)
+        typed = OmegaConf.merge(OmegaConf.structured(schema), cfg)
     except ConfigKeyError as err:
-        parent = err.full_key.rpartition(".")[0]
-        schema = OmegaConf.structured(RunConfig)
-        allowed = sorted((OmegaConf.select(schema, parent) if parent else schema).keys())
+        full_key = f"{prefix}{err.full_key}"
+        parent = full_key.rpartition(".")[0]
+        base = OmegaConf.structured(schema)
+        inner = parent[len(prefix) :] if prefix else parent
+        allowed = sorted((OmegaConf.select(base, inner) if inner else base).keys())
         raise ConfigError(
-            f"unknown key {err.full_key!r}; the keys of {parent or 'the config'} are {allowed}."
+            f"unknown key {full_key!r}; the keys of {parent or 'the config'} are {allowed}."
         ) from None
     except OmegaConfBaseException as err:
-        raise ConfigError(f"{err.full_key}: {err.msg}") from None
+        raise ConfigError(f"{prefix}{err.full_key}: {err.msg}") from None
+    return typed
 
-    _choice("task.name", typed.task.name, set(TASKS))
-    if typed.task.env_id != TASKS[typed.task.name].env_id:
-        raise ConfigError(
-            f"task.env_id={typed.task.env_id!r} does not match task {typed.task.name!r} "
-            f"({TASKS[typed.task.name].env_id!r})."
-        )
+
+def validate(cfg: DictConfig) -> DictConfig:
+    """Return ``cfg`` merged into the schema, or raise :class:`ConfigError` naming the bad key."""
+    hydra_free = OmegaConf.masked_copy(cfg, [k for k in cfg.keys() if k != "hydra"])
     try:
-        get_termination_fn(typed.task.termination_fn)
-    except ValueError as err:
-        raise ConfigError(f"task.termination_fn: {err}") from None
-    _choice("algorithm.name", typed.algorithm.name, {"cvae_mbpo", "cvae_no_adapt"})
+        OmegaConf.resolve(hydra_free)
+    except OmegaConfBaseException as err:
+        raise ConfigError(f"{err.full_key}: {err.msg}") from None
+    typed = _merge(RunConfig, hydra_free)
+    for part, schemas in PARTS.items():
+        section = typed.get(part)
+        if section is None:
+            continue
+        if not isinstance(section, DictConfig) or "name" not in section:
+            raise ConfigError(f"{part} needs a name, one of {sorted(schemas)}.")
+        _choice(f"{part}.name", section.name, set(schemas))
+        typed[part] = _merge(schemas[section.name], section, prefix=f"{part}.")
+    missing = sorted(OmegaConf.missing_keys(typed))
+    if missing:
+        raise ConfigError(f"no value for {missing}; set it in the YAML tree or on the command line.")
+    _check_parts(typed)
+    _check_values(typed)
+    return typed
+
+
+def _check_parts(typed: DictConfig) -> None:
+    # A world model brings its rollouts; adaptation needs a world model to adapt.
+    has_model = typed.model is not None
+    if has_model != (typed.rollout is not None):
+        raise ConfigError(
+            "a world model (model=...) and its rollouts (rollout=...) come together: "
+            f"model={typed.model and typed.model.name}, rollout="
+            f"{'set' if typed.rollout is not None else None}."
+        )
+    if typed.adaptation is not None and not has_model:
+        raise ConfigError(
+            f"adaptation={typed.adaptation.name} needs a world model; algorithm="
+            f"{typed.algorithm.name} has none."
+        )
+
+
+def _check_values(typed: DictConfig) -> None:
+    _choice("task.name", typed.task.name, set(TASKS))
     _choice("device", typed.device, {"cpu", "cuda", "auto"})
     _choice("logger.backend", typed.logger.backend, {"csv", "wandb"})
     _choice("logger.mode", typed.logger.mode, {"online", "offline"})
-    _choice("model.early_stopping_metric", typed.model.early_stopping_metric, {"mse", "loss"})
-    _choice("model.mmd.feature", typed.model.mmd.feature, {"mean", "sample"})
-    _choice("model.mmd.update", typed.model.mmd["update"], {"prior", "prior_and_encoder"})
-    for key in (
+    at_least_one = [
         "total_frames",
         "frames_per_batch",
         "num_collectors",
         "eval_every",
         "eval_episodes",
         "max_consecutive_nonfinite",
-        "task.max_episode_steps",
         "task.epoch_length",
         "task.model_train_freq",
-        "sac.batch_size",
-        "sac.utd_ratio",
-        "model.batch_size",
-        "model.max_epochs",
-        "model.patience",
-        "model.num_samples",
-        "rollout.batch_size",
-        "rollout.retain_epochs",
-    ):
-        _at_least(key, OmegaConf.select(typed, key), 1)
-    for key in (
+        "task.utd_ratio",
+        "task.model_free_utd_ratio",
+        "policy.batch_size",
+    ]
+    at_least_zero = [
         "checkpoint_every_epochs",
         "max_nonfinite_env_steps",
         "task.init_random_frames",
-        "model.mmd.steps",
-        "model.weight_decay",
-        "model.min_improvement",
-        "model.kl_coeff",
-        "model.bound_coeff",
-        "sac.alpha_init",
-    ):
+    ]
+    positive = ["policy.lr", "policy.tau"]
+    widths = ["policy.num_cells"]
+    if typed.task.max_episode_steps is not None:
+        at_least_one.append("task.max_episode_steps")
+    if typed.policy.name == "sac":
+        at_least_zero.append("policy.alpha_init")
+    else:
+        at_least_zero.append("policy.noise_sigma")
+    model = typed.model
+    if model is not None:
+        at_least_one += ["model.batch_size", "model.max_epochs", "model.patience"]
+        at_least_one += ["rollout.batch_size", "rollout.retain_epochs"]
+        at_least_zero += ["model.min_improvement", "model.bound_coeff"]
+        positive.append("model.lr")
+        _at_least("model.max_holdout", model.max_holdout, 2)  # one batch to fit, one to score
+        if not 0.0 < model.holdout_ratio < 1.0:
+            raise ConfigError(f"model.holdout_ratio={model.holdout_ratio} must be in (0, 1).")
+        if not 0.0 <= typed.rollout.real_ratio <= 1.0:
+            raise ConfigError(f"rollout.real_ratio={typed.rollout.real_ratio} must be in [0, 1].")
+        schedule = list(typed.task.rollout_schedule)
+        if len(schedule) != 4 or schedule[2] < 1 or schedule[3] < 1 or schedule[1] < schedule[0]:
+            raise ConfigError(
+                f"task.rollout_schedule={schedule} must be [epoch_a, epoch_b, k_a, k_b] with "
+                "epoch_a <= epoch_b and k_a, k_b >= 1."
+            )
+    if model is not None and model.name == "cvae":
+        _choice("model.early_stopping_metric", model.early_stopping_metric, {"mse", "loss"})
+        at_least_one.append("model.num_samples")
+        at_least_zero += ["model.weight_decay", "model.kl_coeff"]
+        widths += ["model.encoder_cells", "model.prior_cells", "model.decoder_cells"]
+        if model.latent_dim is not None:
+            _at_least("model.latent_dim", model.latent_dim, 1)
+    if model is not None and model.name == "ensemble":
+        _choice("model.rollout_mode", model.rollout_mode, {"sampled", "all"})
+        at_least_one.append("model.num_members")
+        widths.append("model.num_cells")
+        if not 1 <= model.num_elites <= model.num_members:
+            raise ConfigError(
+                f"model.num_elites={model.num_elites} must be in [1, model.num_members="
+                f"{model.num_members}]."
+            )
+        if len(model.weight_decays) != len(model.num_cells) + 1 or min(model.weight_decays) < 0:
+            raise ConfigError(
+                f"model.weight_decays={list(model.weight_decays)} must hold one value >= 0 per "
+                f"layer: {len(model.num_cells) + 1} for model.num_cells={list(model.num_cells)}."
+            )
+    adaptation = typed.adaptation
+    if adaptation is not None:
+        _choice("adaptation.feature", adaptation.feature, {"mean", "sample"})
+        _choice("adaptation.update", adaptation["update"], {"prior", "prior_and_encoder"})
+        at_least_one.append("adaptation.batch_size")
+        at_least_zero += ["adaptation.steps", "adaptation.coeff"]
+        positive.append("adaptation.lr")
+        if not adaptation.bandwidths or min(adaptation.bandwidths) <= 0:
+            raise ConfigError(
+                f"adaptation.bandwidths={list(adaptation.bandwidths)} must be a non-empty list of "
+                "positive numbers."
+            )
+    for key in at_least_one:
+        _at_least(key, OmegaConf.select(typed, key), 1)
+    for key in at_least_zero:
         _at_least(key, OmegaConf.select(typed, key), 0)
-    _at_least("model.max_holdout", typed.model.max_holdout, 2)  # one batch to fit, one to score
-    if typed.model.latent_dim is not None:
-        _at_least("model.latent_dim", typed.model.latent_dim, 1)
-    for key in ("model.encoder_cells", "model.prior_cells", "model.decoder_cells", "sac.num_cells"):
-        widths = list(OmegaConf.select(typed, key))
-        if any(width < 1 for width in widths):
-            raise ConfigError(f"{key}={widths}: every layer width must be >= 1.")
+    for key in positive:
+        if not OmegaConf.select(typed, key) > 0:
+            raise ConfigError(f"{key}={OmegaConf.select(typed, key)} must be > 0.")
+    for key in widths:
+        values = list(OmegaConf.select(typed, key))
+        if any(width < 1 for width in values):
+            raise ConfigError(f"{key}={values}: every layer width must be >= 1.")
+    if not 0.0 < typed.policy.gamma <= 1.0:
+        raise ConfigError(f"policy.gamma={typed.policy.gamma} must be in (0, 1].")
     if typed.total_frames < typed.task.init_random_frames:
         raise ConfigError(
             f"total_frames={typed.total_frames} must be >= task.init_random_frames="
@@ -232,21 +350,6 @@ def validate(cfg: DictConfig) -> DictConfig:
             f"total_frames={typed.total_frames} must be >= eval_every={typed.eval_every}: the run "
             "would end before its first evaluation, with an empty metrics.csv."
         )
-    for key in ("sac.lr", "model.lr", "model.mmd.lr", "sac.tau"):
-        if not OmegaConf.select(typed, key) > 0:
-            raise ConfigError(f"{key}={OmegaConf.select(typed, key)} must be > 0.")
-    if not 0.0 <= typed.sac.real_ratio <= 1.0:
-        raise ConfigError(f"sac.real_ratio={typed.sac.real_ratio} must be in [0, 1].")
-    if not 0.0 < typed.sac.gamma <= 1.0:
-        raise ConfigError(f"sac.gamma={typed.sac.gamma} must be in (0, 1].")
-    if not 0.0 < typed.model.holdout_ratio < 1.0:
-        raise ConfigError(f"model.holdout_ratio={typed.model.holdout_ratio} must be in (0, 1).")
-    schedule = list(typed.rollout.schedule)
-    if len(schedule) != 4 or schedule[2] < 1 or schedule[3] < 1 or schedule[1] < schedule[0]:
-        raise ConfigError(
-            f"rollout.schedule={schedule} must be [epoch_a, epoch_b, k_a, k_b] with "
-            "epoch_a <= epoch_b and k_a, k_b >= 1."
-        )
     fpb = typed.frames_per_batch
     _multiple("eval_every", typed.eval_every, "frames_per_batch", fpb)
     _multiple("task.model_train_freq", typed.task.model_train_freq, "frames_per_batch", fpb)
@@ -254,4 +357,3 @@ def validate(cfg: DictConfig) -> DictConfig:
     _multiple("task.init_random_frames", typed.task.init_random_frames, "frames_per_batch", fpb)
     _multiple("total_frames", typed.total_frames, "frames_per_batch", fpb)
     _multiple("frames_per_batch", fpb, "num_collectors", typed.num_collectors)
-    return typed

@@ -1,4 +1,6 @@
-"""``make_*`` factories and small helpers of ``cvae_mbpo.py``: the only place that reads the config."""
+"""The loop's plumbing for ``cvae_mbpo.py``: envs, collector, buffers, evaluation, cadence, the
+loop's state and its CSV row, checkpoints. With ``algorithms.py``, the only place that reads the
+config (through small ``make_*`` factories)."""
 
 from __future__ import annotations
 
@@ -10,25 +12,24 @@ from contextlib import contextmanager
 
 import torch
 from omegaconf import DictConfig, OmegaConf
+from tensordict.nn import TensorDictModuleBase
 from torchrl.collectors import Collector
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.envs import DoubleToFloat, GymEnv, RewardSum, StepCounter, TransformedEnv
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
-from torchrl_cvae import CVAEWorldModel
-from torchrl_cvae.envs import NonFiniteGuard
-from torchrl_cvae.envs.termination import get_termination_fn
-from torchrl_cvae.modules.sac_networks import make_sac_actor, make_sac_qvalue
-from torchrl_cvae.trainers import CVAEModelTrainer, SACUpdater
+from torchrl_cvae.envs import NonFiniteGuard, get_task
 
 # ----------------------------------------------------------------------------- environments
 
 
 def make_env(cfg: DictConfig, seed: int, device: torch.device) -> TransformedEnv:
-    """The real env: Gymnasium's TimeLimit at ``task.max_episode_steps`` (truncation, never
+    """The real env: Gymnasium's TimeLimit at ``task.max_episode_steps`` (``None``: the registered
+    length; truncation, never
     termination), float32 observations, episodes truncated at a non-finite step (the step is then
     dropped from the real buffer), a step counter and the episode return."""
-    env = GymEnv(cfg.task.env_id, max_episode_steps=cfg.task.max_episode_steps, device=device)
+    env_id = get_task(cfg.task.name).env_id
+    env = GymEnv(env_id, max_episode_steps=cfg.task.max_episode_steps, device=device)
     env = TransformedEnv(env, DoubleToFloat())
     env.append_transform(NonFiniteGuard())
     env.append_transform(StepCounter())
@@ -56,96 +57,33 @@ def evaluate(env: TransformedEnv, actor, *, episodes: int, seed: int) -> dict[st
     }
 
 
-# ------------------------------------------------------------------------------ world model
-
-
-def make_world_model(cfg: DictConfig, env: TransformedEnv, device: torch.device) -> CVAEWorldModel:
-    m = cfg.model
-    return CVAEWorldModel.from_env(
-        env,
-        termination_fn=get_termination_fn(cfg.task.termination_fn),
-        device=device,
-        validate_inputs=False,  # inputs come from our own buffers; skip the per-step checks
-        latent_dim=m.latent_dim,
-        encoder_cells=tuple(m.encoder_cells),
-        prior_cells=tuple(m.prior_cells),
-        decoder_cells=tuple(m.decoder_cells),
-        normalize_targets=m.normalize_targets,
-    )
-
-
-def make_model_trainer(cfg: DictConfig, model_env: CVAEWorldModel) -> CVAEModelTrainer:
-    m = cfg.model
-    return CVAEModelTrainer(
-        model_env.cvae,
-        lr=m.lr,
-        weight_decay=m.weight_decay,
-        batch_size=m.batch_size,
-        holdout_ratio=m.holdout_ratio,
-        max_holdout=m.max_holdout,
-        max_epochs=m.max_epochs,
-        patience=m.patience,
-        min_improvement=m.min_improvement,
-        distill=m.distill,
-        finetune_nll=m.finetune_nll,
-        kl_coeff=m.kl_coeff,
-        num_samples=m.num_samples,
-        bound_coeff=m.bound_coeff,
-        early_stopping_metric=m.early_stopping_metric,
-        mmd_lr=m.mmd.lr,
-        mmd_betas=(m.mmd.beta1, 0.999),
-        mmd_coeff=m.mmd.coeff,
-        mmd_bandwidths=tuple(m.mmd.bandwidths),
-        mmd_feature=m.mmd.feature,
-        mmd_update=m.mmd["update"],
-    )
-
-
-# -------------------------------------------------------------------------------------- SAC
-
-
-def make_sac(cfg: DictConfig, env: TransformedEnv, device: torch.device):
-    """The SAC actor and its updater (twin Q, auto-entropy with the task's target, soft targets)."""
-    obs_dim = env.observation_spec["observation"].shape[-1]
-    action_spec = env.action_spec_unbatched.to(device)
-    actor = make_sac_actor(obs_dim, action_spec, num_cells=tuple(cfg.sac.num_cells)).to(device)
-    qvalue = make_sac_qvalue(obs_dim, action_spec.shape[-1], num_cells=tuple(cfg.sac.num_cells)).to(
-        device
-    )
-    updater = SACUpdater(
-        actor,
-        qvalue,
-        action_spec=action_spec,
-        gamma=cfg.sac.gamma,
-        tau=cfg.sac.tau,
-        actor_lr=cfg.sac.lr,
-        critic_lr=cfg.sac.lr,
-        alpha_lr=cfg.sac.lr,
-        alpha_init=cfg.sac.alpha_init,
-        target_entropy=cfg.sac.target_entropy,
-        compile=cfg.compile,
-    )
-    return actor, updater
-
-
 # ------------------------------------------------------------------- buffers and collector
 
 
-def make_buffers(cfg: DictConfig, device: torch.device):
-    """The real buffer keeps every real transition; the model buffer ``retain_epochs`` epochs of
-    rollouts (MBPO's sizing, at the schedule's longest k)."""
-    r = cfg.rollout
-    rounds_per_epoch = max(r.epoch_length // r.model_train_freq, 1)
-    model_capacity = (
-        r.batch_size * max(r.schedule[2], r.schedule[3]) * rounds_per_epoch * r.retain_epochs
-    )
+def make_buffers(
+    cfg: DictConfig, device: torch.device
+) -> tuple[TensorDictReplayBuffer, TensorDictReplayBuffer | None]:
+    """The real buffer keeps every real transition; the model buffer (``None`` without a world
+    model) ``rollout.retain_epochs`` epochs of rollouts (MBPO's sizing, at the schedule's longest k)."""
     real = TensorDictReplayBuffer(storage=LazyTensorStorage(cfg.total_frames, device=device))
+    if cfg.model is None:
+        return real, None
+    task, schedule = cfg.task, cfg.task.rollout_schedule
+    rounds_per_epoch = max(task.epoch_length // task.model_train_freq, 1)
+    model_capacity = (
+        cfg.rollout.batch_size
+        * max(schedule[2], schedule[3])
+        * rounds_per_epoch
+        * cfg.rollout.retain_epochs
+    )
     model = TensorDictReplayBuffer(storage=LazyTensorStorage(model_capacity, device=device))
     return real, model
 
 
-def make_collector(cfg: DictConfig, env: TransformedEnv, actor, device: torch.device) -> Collector:
-    """TorchRL's collector: uniform-random actions for ``task.init_random_frames``, then the actor.
+def make_collector(
+    cfg: DictConfig, env: TransformedEnv, policy: TensorDictModuleBase, device: torch.device
+) -> Collector:
+    """TorchRL's collector: uniform-random actions for ``task.init_random_frames``, then ``policy``.
 
     ``num_collectors > 1`` runs that many env copies in worker processes (MultiSyncCollector).
     """
@@ -157,10 +95,10 @@ def make_collector(cfg: DictConfig, env: TransformedEnv, actor, device: torch.de
         auto_register_policy_transforms=False,
     )
     if cfg.num_collectors == 1:
-        return Collector(env, actor, **common)
+        return Collector(env, policy, **common)
     seeds = [cfg.seed + 1000 * (i + 1) for i in range(cfg.num_collectors)]
     makers = [(lambda s=s: make_env(cfg, s, device)) for s in seeds]
-    return Collector(makers, actor, num_collectors=cfg.num_collectors, sync=True, **common)
+    return Collector(makers, policy, num_collectors=cfg.num_collectors, sync=True, **common)
 
 
 # ------------------------------------------------------------------------ cadence and timing
@@ -175,12 +113,16 @@ class Cadence:
         self.epoch_length = cfg.task.epoch_length
         self.eval_every = cfg.eval_every
         self.checkpoint_every_epochs = cfg.checkpoint_every_epochs
+        self.adapt_stop_epoch = cfg.adaptation.stop_epoch if cfg.adaptation is not None else None
 
     def should_train_model(self, env_steps: int) -> bool:
         return env_steps >= self.init_random_frames and env_steps % self.model_train_freq == 0
 
     def should_update_policy(self, env_steps: int) -> bool:
         return env_steps >= self.init_random_frames
+
+    def should_adapt(self, epoch: int) -> bool:
+        return self.adapt_stop_epoch is None or epoch < self.adapt_stop_epoch
 
     def should_evaluate(self, env_steps: int) -> bool:
         return env_steps % self.eval_every == 0
@@ -215,27 +157,11 @@ class PhaseTimer:
 
 # ------------------------------------------------------------------------------- logging
 
-PHASES = ("env", "model_train", "rollout", "adapt", "sac", "eval")
-MODEL_METRICS = (
-    "holdout_elbo",
-    "holdout_prior_kl",
-    "distill_holdout_prior_kl",
-    "holdout_env_nll",
-    "holdout_one_step_mse",
-    "holdout_zero_change_mse",
-    "holdout_reward_mse",
-    "elbo_epochs",
-    "distill_epochs",
-    "nll_epochs",
-    "seconds",
-    "mmd_first",
-    "mmd_last",
-    "nonfinite_steps",
-)
-SAC_METRICS = ("loss_actor", "loss_qvalue", "loss_alpha", "alpha", "entropy")
-#: The columns of ``metrics.csv``, one row per evaluation. ``time/*`` and ``wall_time`` are
-#: seconds; every other column is a deterministic function of the seed and the config on CPU.
-COLUMNS = (
+PHASES = ("env", "model_train", "rollout", "adapt", "policy", "eval")
+#: The columns every run writes; a recipe's parts add theirs (:func:`csv_columns`). ``time/*``,
+#: ``wall_time`` and ``model/seconds`` are seconds; every other column is a deterministic function
+#: of the seed and the config on CPU.
+BASE_COLUMNS = (
     "env_steps",
     "epoch",
     "eval/return_mean",
@@ -243,20 +169,92 @@ COLUMNS = (
     "eval/episode_length",
     "train/episode_return",
     "train/nonfinite_env_steps",
-    *(f"sac/{k}" for k in SAC_METRICS),
-    "sac/updates",
-    "sac/skipped_updates",
-    *(f"model/{k}" for k in MODEL_METRICS),
+    "policy/updates",
+    "policy/skipped_updates",
+)
+MODEL_LOOP_COLUMNS = (
     "model/rounds",
     "model/rollout_length",
     "model/buffer_size",
     "model/nonfinite_predictions",
-    *(f"time/{p}" for p in PHASES),
-    "wall_time",
 )
-TIME_COLUMNS = tuple(
-    c for c in COLUMNS if c.startswith("time/") or c in ("wall_time", "model/seconds")
-)
+TIME_COLUMNS = (*(f"time/{p}" for p in PHASES), "wall_time", "model/seconds")
+
+
+def csv_columns(recipe) -> tuple[str, ...]:
+    """The CSV columns of ``recipe``'s run: the base ones, its parts' metrics, then the times."""
+    model = MODEL_LOOP_COLUMNS if recipe.has_world_model else ()
+    parts = tuple(c for c in recipe.metric_columns if c not in TIME_COLUMNS)
+    return (*BASE_COLUMNS, *parts, *model, *TIME_COLUMNS)
+
+
+class LoopState:
+    """The loop's counters and what it accumulates towards the next CSV row, checkpointed whole:
+    a run resumed from a checkpoint between two rows writes the same next row as one that never
+    stopped."""
+
+    def __init__(self) -> None:
+        self.env_steps = self.policy_updates = self.model_rounds = 0
+        self.nonfinite_predictions = self.nonfinite_env_steps = 0
+        self.wall_time = 0.0
+        self.episode_return = float("nan")
+        self.model_metrics: dict[str, float] = {}
+        self.policy_sums: dict[str, float] = {}
+        self.policy_count = 0
+
+    def add_policy_metrics(self, out, keys: tuple[str, ...]) -> None:
+        if not out["skipped"]:
+            for key in keys:
+                self.policy_sums[key] = self.policy_sums.get(key, 0.0) + float(out[key])
+            self.policy_count += 1
+
+    def pop_row(self, *, epoch: int, updater, model_rb) -> dict[str, float]:
+        """The loop's part of the next CSV row; resets the per-row accumulators."""
+        row = {
+            "env_steps": self.env_steps,
+            "epoch": epoch,
+            "train/episode_return": self.episode_return,
+            "train/nonfinite_env_steps": self.nonfinite_env_steps,
+            "policy/updates": self.policy_updates,
+            "policy/skipped_updates": updater.skipped_updates,
+            "wall_time": self.wall_time,
+            **{f"policy/{k}": v / self.policy_count for k, v in self.policy_sums.items()},
+        }
+        if model_rb is not None:
+            row.update(
+                {
+                    "model/rounds": self.model_rounds,
+                    "model/buffer_size": len(model_rb),
+                    "model/nonfinite_predictions": self.nonfinite_predictions,
+                    **{f"model/{k}": v for k, v in self.model_metrics.items()},
+                }
+            )
+        self.policy_sums, self.policy_count = {}, 0
+        return row
+
+    def state_dict(self) -> dict:
+        return copy.deepcopy(vars(self))
+
+    def load_state_dict(self, state: dict) -> None:
+        vars(self).update(copy.deepcopy(state))
+
+
+def check_consecutive_skips(updater, limit: int, checkpoint: str) -> None:
+    if updater.consecutive_skips >= limit:
+        raise FloatingPointError(
+            f"{updater.consecutive_skips} policy updates in a row had non-finite losses or "
+            f"gradients (max_consecutive_nonfinite={limit}); the last checkpoint ({checkpoint}) "
+            "holds the last finite state."
+        )
+
+
+def check_nonfinite_env_steps(count: int, limit: int, checkpoint: str) -> None:
+    if count > limit:
+        raise FloatingPointError(
+            f"the real env returned {count} non-finite transitions (max_nonfinite_env_steps="
+            f"{limit}); check the simulator and its wrappers. The last checkpoint ({checkpoint}) "
+            "holds the state before."
+        )
 
 
 def make_wandb_logger(cfg: DictConfig, run_dir: str):
@@ -278,32 +276,40 @@ def make_wandb_logger(cfg: DictConfig, run_dir: str):
 # ---------------------------------------------------------------------------- checkpoints
 
 
-def run_state(
-    *, counters, loop, model_env, model_trainer, sac, real_rb, model_rb, collector, metrics_csv
-) -> dict:
-    """Everything a resumed run needs to continue exactly (single-process collection): the
-    training state, and ``loop``, what the loop has accumulated towards its next CSV row."""
+def run_state(*, loop: LoopState, parts: dict, real_rb, model_rb, collector, metrics_csv) -> dict:
+    """Everything a resumed run needs to continue exactly (single-process collection): the loop's
+    state, every part's ``state_dict``, the buffers, the collector, the RNG and the CSV's length."""
     from torchrl_cvae.envs.gym_state import get_gym_env_state
     from torchrl_cvae.utils import get_rng_state
 
     state = dict(
-        counters=dict(counters),
-        loop=copy.deepcopy(loop),
-        cvae=model_env.cvae.state_dict(),
-        model_trainer=model_trainer.state_dict(),
-        sac=sac.state_dict(),
+        loop=loop.state_dict(),
+        parts={name: part.state_dict() for name, part in parts.items()},
         real_rb=_buffer_state(real_rb),
-        model_rb=_buffer_state(model_rb),
+        model_rb=_buffer_state(model_rb) if model_rb is not None else None,
         rng=get_rng_state(),
         collector=collector.state_dict(),
         csv_rows=metrics_csv.rows,
     )
-    if isinstance(collector, Collector) and hasattr(collector, "_carrier"):
-        # The collector's carried step (current observation, step count, episode return) and the
-        # simulator behind it: TorchRL does not serialise either (torchrl 0.14: `_carrier`).
-        state["carrier"] = collector._carrier.clone()
+    carrier = _single_process_carrier(collector)
+    if carrier is not None:
+        state["carrier"] = carrier.clone()
         state["env"] = get_gym_env_state(collector.env)
     return state
+
+
+def _single_process_carrier(collector):
+    """The collector's carried step (current observation, step count, episode return), which
+    TorchRL does not serialise: torchrl 0.14's private ``_carrier``. ``None`` for a multi-process
+    collector, whose workers' episodes restart on resume."""
+    if not isinstance(collector, Collector):
+        return None
+    if not hasattr(collector, "_carrier"):
+        raise RuntimeError(
+            "this torchrl's Collector has no `_carrier` (renamed?): an exact resume cannot save "
+            "the episode in progress. Pin the torchrl of requirements/constraints.txt."
+        )
+    return collector._carrier
 
 
 def _buffer_state(rb: TensorDictReplayBuffer) -> dict:
@@ -311,39 +317,55 @@ def _buffer_state(rb: TensorDictReplayBuffer) -> dict:
     # in storage order, plus the writer's cursor: extending a fresh buffer of the same capacity
     # with them and restoring the cursor rebuilds the same layout.
     data = rb[:].exclude("index").clone() if len(rb) else None
-    return dict(data=data, writer=rb._writer.state_dict(), capacity=rb._storage.max_size)
+    return dict(
+        data=data,
+        writer=rb.writer.state_dict(),
+        write_count=rb.write_count,
+        capacity=rb.storage.max_size,
+    )
 
 
 def _load_buffer_state(rb: TensorDictReplayBuffer, state: dict) -> None:
     if state["data"] is not None:
         rb.extend(state["data"])
-    if rb._storage.max_size == state["capacity"]:
-        rb._writer.load_state_dict(state["writer"])
-    elif len(rb) < state["writer"]["_write_count"]:
+    if rb.storage.max_size == state["capacity"]:
+        rb.writer.load_state_dict(state["writer"])
+    elif len(rb) < state["write_count"]:
         # A resized buffer (the real one grows with total_frames) continues after its rows,
         # which is only the same history if the old buffer had never wrapped around.
         raise ValueError(
-            f"cannot resume a buffer that wrapped around ({state['writer']['_write_count']} writes "
-            f"into {state['capacity']} rows) with a new capacity of {rb._storage.max_size}."
+            f"cannot resume a buffer that wrapped around ({state['write_count']} writes "
+            f"into {state['capacity']} rows) with a new capacity of {rb.storage.max_size}."
         )
 
 
 def restore_run_state(
-    state: dict, *, model_env, model_trainer, sac, real_rb, model_rb, collector, metrics_csv
-) -> tuple[dict, dict]:
-    """Inverse of :func:`run_state`; returns the counters and the loop's accumulators."""
+    state: dict, *, loop: LoopState, parts: dict, real_rb, model_rb, collector, metrics_csv
+) -> None:
+    """Inverse of :func:`run_state`, in place."""
+    import warnings
+
     from torchrl_cvae.envs.gym_state import set_gym_env_state
     from torchrl_cvae.utils import set_rng_state
 
-    model_env.cvae.load_state_dict(state["cvae"])
-    model_trainer.load_state_dict(state["model_trainer"])
-    sac.load_state_dict(state["sac"])
+    loop.load_state_dict(state["loop"])
+    for name, part in parts.items():
+        part.load_state_dict(state["parts"][name])
     _load_buffer_state(real_rb, state["real_rb"])
-    _load_buffer_state(model_rb, state["model_rb"])
+    if model_rb is not None:
+        _load_buffer_state(model_rb, state["model_rb"])
     collector.load_state_dict(state["collector"])
     if "carrier" in state:
-        collector._carrier = state["carrier"]
-        set_gym_env_state(collector.env, state["env"])
+        carrier = _single_process_carrier(collector)  # raises if the attribute is gone
+        if carrier is not None:
+            collector._carrier = state["carrier"]
+            set_gym_env_state(collector.env, state["env"])
+    else:
+        warnings.warn(
+            "resuming a multi-process collection: the episodes in progress restart, so the run "
+            "continues close to, but not exactly as, an uninterrupted one.",
+            RuntimeWarning,
+            stacklevel=2,
+        )
     metrics_csv.truncate(state["csv_rows"])
     set_rng_state(state["rng"])
-    return dict(state["counters"]), state.get("loop")  # None: saved before loops were saved

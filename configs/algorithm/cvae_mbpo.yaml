@@ -1,4 +1,9 @@
-# @package algorithm
-# The paper's method: CVAE world model with MMD model adaptation (§4 step 5).
-name: cvae_mbpo
-mmd_adaptation: true
+# @package _global_
+# The paper's method: CVAE world model, SAC on mixed real and model data, MMD model adaptation
+# (docs/method.md, paper Algorithm 1 and eq. 10).
+defaults:
+  - override /model: cvae
+  - override /adaptation: mmd
+  - override /policy: sac
+algorithm:
+  name: cvae_mbpo

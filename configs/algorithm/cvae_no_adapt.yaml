@@ -1,4 +1,8 @@
-# @package algorithm
-# Ablation: the CVAE method without MMD adaptation (method.md §7, CVAE_no_adapt).
-name: cvae_no_adapt
-mmd_adaptation: false
+# @package _global_
+# Ablation: the CVAE method without model adaptation (the paper's CVAE_no_adapt).
+defaults:
+  - override /model: cvae
+  - override /adaptation: null
+  - override /policy: sac
+algorithm:
+  name: cvae_no_adapt

@@ -1,5 +1,6 @@
 # @package model
-# The CVAE world model (method.md §1-4) and its model-training round.
+# The CVAE world model (docs/method.md) and its model-training round.
+name: cvae
 latent_dim: null              # null = dim(s) + dim(a) (paper §5.1)
 encoder_cells: [200, 200, 200]
 prior_cells: [200, 200, 200]
@@ -19,12 +20,3 @@ finetune_nll: true            # eq. 9 after distillation
 kl_coeff: 1.0                 # β of eq. 7
 num_samples: 1                # latent samples per transition (n of eqs. 7, 9)
 bound_coeff: 0.01             # MBPO's log-variance bound penalty
-mmd:                          # eq. 10 (used when algorithm.mmd_adaptation)
-  steps: 50                   # adaptation steps per model-training round
-  lr: 1.0e-4                  # AMPO
-  beta1: 0.5                  # AMPO
-  coeff: 1.0
-  feature: mean               # mean | sample
-  update: prior               # prior | prior_and_encoder
-  bandwidths: [1.0e-3, 5.0e-3, 1.0e-2, 5.0e-2, 0.1, 1.0, 5.0, 10.0]  # AMPO
-  stop_epoch: null            # no adaptation from this epoch on (null = never stop)

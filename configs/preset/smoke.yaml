@@ -1,5 +1,6 @@
 # @package _global_
-# A run of well under a minute on 2 CPU cores: tiny networks, budgets and buffers.
+# A run of well under a minute on 2 CPU cores: tiny networks, budgets and buffers. The values of
+# the parts an algorithm may not have are in configs/preset_{model,adaptation,rollout}/smoke_*.yaml.
 task:
   max_episode_steps: 50
   init_random_frames: 100
@@ -13,15 +14,6 @@ eval_episodes: 2
 checkpoint_every_epochs: 1
 progress: false
 compile: false              # compiling (about 10 s) costs more than it saves in a run this short
-model:
-  encoder_cells: [32, 32]
-  prior_cells: [32, 32]
-  decoder_cells: [32]
-  max_epochs: 20
-  mmd:
-    steps: 5
-sac:
+policy:
   num_cells: [32, 32]
   batch_size: 32
-rollout:
-  batch_size: 200

@@ -1,15 +1,12 @@
 # @package task
 # Hopper-v5. Loop values: MBPO's published config (jannerm/mbpo, examples/config/hopper/0.py);
-# facts: torchrl_cvae.envs.tasks.TASKS.
+# facts (env id, sizes, termination):
+# torchrl_cvae.envs.tasks.TASKS.
 name: hopper
-env_id: Hopper-v5
-observation_dim: 11
-action_dim: 3
-default_max_episode_steps: 1000  # Gymnasium registry value
-max_episode_steps: ${.default_max_episode_steps}  # preset=paper sets 150
-termination_fn: hopper  # torchrl_cvae.envs.termination.get_termination_fn
+max_episode_steps: null  # null = Gymnasium's registered length; preset=paper sets 150
 target_entropy: -1.0  # MBPO
 utd_ratio: 20  # SAC updates per env step (G); MBPO n_train_repeat (mbrl-lib uses 40)
+model_free_utd_ratio: 1  # G of the model-free baselines (SAC, DDPG)
 init_random_frames: 5000  # uniform-random env steps before learning; MBPO
 epoch_length: 1000  # env steps per epoch; MBPO
 model_train_freq: 250  # env steps between model-training rounds; MBPO

@@ -4,14 +4,10 @@
 # MBPO override for the other PETS arm task (mbpo_pusher), which shares the 7-DoF arm and
 # the 150-step trials.
 name: reacher3d
-env_id: torchrl_cvae/Reacher3D-v0
-observation_dim: 17
-action_dim: 7
-default_max_episode_steps: 150  # registered value = PETS TASK_HORIZON
-max_episode_steps: ${.default_max_episode_steps}  # preset=paper sets 150 too
-termination_fn: none  # Reacher3D never terminates
+max_episode_steps: null  # null = Gymnasium's registered length; preset=paper sets 150
 target_entropy: -0.05  # by analogy with mbrl-lib mbpo_pusher; no published value
 utd_ratio: 20  # SAC updates per env step (G); mbrl-lib mbpo_pusher
+model_free_utd_ratio: 1  # G of the model-free baselines (SAC, DDPG)
 init_random_frames: 5000  # uniform-random env steps before learning; MBPO default
 epoch_length: 150  # env steps per epoch; one PETS trial, as mbrl-lib mbpo_pusher
 model_train_freq: 250  # env steps between model-training rounds; MBPO default

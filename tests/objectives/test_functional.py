@@ -120,7 +120,16 @@ class TestMMD:
         torch.testing.assert_close(grads[0], grads[1], rtol=1e-4, atol=1e-5)
 
     def test_bad_shapes(self):
-        with pytest.raises(ValueError, match=r"x \[n, d\] and y \[m, d\]"):
+        with pytest.raises(ValueError, match=r"x \[..., n, d\] and y \[..., m, d\]"):
             mmd_rbf(torch.randn(4, 2), torch.randn(4, 3))
+        with pytest.raises(ValueError, match="the same leading dims"):
+            mmd_rbf(torch.randn(3, 4, 2), torch.randn(2, 4, 2))
+
+    def test_leading_dims_are_batch_dims(self):
+        x, y = torch.randn(3, 10, 4), torch.randn(3, 12, 4) + 1.0
+        for unbiased in (True, False):
+            batched = mmd_rbf(x, y, unbiased=unbiased)
+            one_by_one = torch.stack([mmd_rbf(a, b, unbiased=unbiased) for a, b in zip(x, y)])
+            torch.testing.assert_close(batched, one_by_one)
         with pytest.raises(ValueError, match="at least 2 samples"):
             mmd_rbf(torch.randn(1, 2), torch.randn(4, 2))

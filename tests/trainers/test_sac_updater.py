@@ -1,4 +1,7 @@
-"""Tests of SACUpdater: parameter updates, soft targets, bootstrapping, non-finite guard, state."""
+"""Tests of SACUpdater and FusedCriticSACLoss: parameter updates, soft targets, bootstrapping, the
+fused critic path, agreement with stock SACLoss and a hand-written SAC step, the inductor options.
+Guard, state dict, determinism and compile fallback are tested for both updaters in
+test_guarded_update.py."""
 
 from __future__ import annotations
 
@@ -124,64 +127,6 @@ class TestSACUpdater:
         assert metrics["loss_qvalue"].item() == pytest.approx(expected, abs=1e-5)
         assert batch["td_error"].shape == (4,)
 
-    def test_nan_batch_is_skipped_and_counted(self):
-        updater = make_updater()
-        before = snapshot(updater)
-        optim_before = copy.deepcopy(updater.optimizer.state_dict())
-        bad = make_batch()
-        bad["next", "reward"][0] = float("nan")
-        for count in (1, 2):
-            metrics = updater.update(bad)
-            assert int(metrics["skipped"]) == 1
-            assert (updater.skipped_updates, updater.consecutive_skips) == (count, count)
-        assert_same(before, snapshot(updater))
-        assert optim_before["state"] == {} and updater.optimizer.state_dict()["state"] == {}
-        assert all(p.grad is None for p in updater.loss_module.parameters())
-        assert int(updater.update(make_batch())["skipped"]) == 0
-        assert (updater.skipped_updates, updater.consecutive_skips) == (2, 0)
-        assert not torch.equal(before["log_alpha"], snapshot(updater)["log_alpha"])
-
-    def test_nonfinite_gradient_is_skipped(self):
-        updater = make_updater()
-        weight = next(iter(updater.loss_module.qvalue_network_params.values(True, True)))
-        weight.register_hook(lambda grad: grad * float("inf"))  # finite loss, inf gradient
-        before = snapshot(updater)
-        metrics = updater.update(make_batch())
-        assert int(metrics["skipped"]) == 1 and torch.isfinite(metrics["loss_qvalue"])
-        assert_same(before, snapshot(updater))
-
-    def test_same_seed_same_parameters(self):
-        results = []
-        for _ in range(2):
-            updater = make_updater(seed=3)
-            torch.manual_seed(11)
-            for i in range(4):
-                updater.update(make_batch(seed=i))
-            results.append(snapshot(updater))
-        assert_same(*results)
-        other = make_updater(seed=4)
-        assert not torch.equal(
-            snapshot(other)["actor.module.0.module.0.0.weight"],
-            results[0]["actor.module.0.module.0.0.weight"],
-        )
-
-    def test_state_dict_round_trip(self):
-        source = make_updater(seed=0)
-        for i in range(2):
-            source.update(make_batch(seed=i))
-        source.update(
-            make_batch(seed=9).apply(lambda x: x * float("nan") if x.is_floating_point() else x)
-        )
-        restored = make_updater(seed=5)
-        restored.load_state_dict(copy.deepcopy(source.state_dict()))
-        assert (restored.skipped_updates, restored.consecutive_skips) == (1, 1)
-        assert_same(snapshot(source), snapshot(restored))
-        for updater in (source, restored):
-            torch.manual_seed(7)
-            for i in range(3):
-                updater.update(make_batch(seed=20 + i))
-        assert_same(snapshot(source), snapshot(restored))
-
     def test_no_target_updater_warning(self):
         updater = make_updater()
         with warnings.catch_warnings(record=True) as caught:
@@ -217,18 +162,6 @@ class TestSACUpdater:
             torch.testing.assert_close(target, hand.targets[i][0].weight, rtol=1e-5, atol=1e-6)
         assert math.isfinite(theirs["loss_actor"].item())
 
-    def test_compiled_update_matches_eager(self):
-        eager, compiled = make_updater(), make_updater(compile={"backend": "eager"})
-        for i in range(2):
-            torch.manual_seed(i)
-            a = eager.update(make_batch(seed=i))
-            torch.manual_seed(i)
-            b = compiled.update(make_batch(seed=i))
-            torch.testing.assert_close(a, b)
-        bad = make_batch()
-        bad["next", "reward"][0] = float("nan")
-        assert int(compiled.update(bad)["skipped"]) == 1 and compiled.skipped_updates == 1
-
     def test_inductor_update_uses_the_activation_saving_partitioner(self, monkeypatch):
         # The partitioner is what makes the compiled update fast on CPU (no bool ReLU masks,
         # benchmarks/inductor_mask_store.py); caches off, so the graph is really partitioned.
@@ -253,32 +186,6 @@ class TestSACUpdater:
         assert compiled.compiled and len(calls) == 1
         for x, y in zip(snapshot(eager).values(), snapshot(compiled).values()):
             torch.testing.assert_close(x, y, rtol=1e-4, atol=1e-5)
-
-    def test_failed_compilation_warns_and_runs_eagerly(self):
-        def broken_backend(gm, example_inputs):
-            raise RuntimeError("no C++ compiler here")
-
-        torch._dynamo.reset()
-        eager, compiled = make_updater(), make_updater(compile={"backend": broken_backend})
-        assert compiled.compiled
-        torch.manual_seed(0)
-        a = eager.update(make_batch())
-        torch.manual_seed(0)
-        with pytest.warns(RuntimeWarning, match="no C\\+\\+ compiler here.*run eagerly"):
-            b = compiled.update(make_batch())
-        torch.testing.assert_close(a, b)
-        assert not compiled.compiled
-        with warnings.catch_warnings():
-            warnings.simplefilter("error")  # warned once, not on every update
-            compiled.update(make_batch(seed=2))
-
-    def test_a_bad_batch_raises_eagers_error_without_the_fallback_warning(self):
-        compiled = make_updater(compile={"backend": "eager"})
-        with warnings.catch_warnings():
-            warnings.simplefilter("error", RuntimeWarning)
-            with pytest.raises(KeyError, match="action"):
-                compiled.update(make_batch().exclude("action"))
-        assert compiled.compiled
 
 
 class TestInductorCompileKwargs:

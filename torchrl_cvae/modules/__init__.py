@@ -1,8 +1,23 @@
-"""Networks of the CVAE world model: plain nn.Modules and their TensorDictModule assembly."""
+"""Networks of the world models (CVAE, MBPO ensemble): nn.Modules and their TensorDictModules."""
 
 from torchrl_cvae.modules.cvae import CVAE
+from torchrl_cvae.modules.ensemble import GaussianEnsemble
 from torchrl_cvae.modules.gaussian_mlp import GaussianMLP
 from torchrl_cvae.modules.normalizer import Normalizer
-from torchrl_cvae.modules.sac_networks import make_sac_actor, make_sac_qvalue
+from torchrl_cvae.modules.policies import (
+    make_ddpg_actor,
+    make_ddpg_exploration_policy,
+    make_sac_actor,
+    make_sac_qvalue,
+)
 
-__all__ = ["CVAE", "GaussianMLP", "Normalizer", "make_sac_actor", "make_sac_qvalue"]
+__all__ = [
+    "CVAE",
+    "GaussianEnsemble",
+    "GaussianMLP",
+    "Normalizer",
+    "make_ddpg_actor",
+    "make_ddpg_exploration_policy",
+    "make_sac_actor",
+    "make_sac_qvalue",
+]

@@ -31,9 +31,10 @@ from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModule, TensorDictModuleBase, TensorDictSequential
 from tensordict.utils import NestedKey
 from torch import nn
-from torchrl.envs.utils import ExplorationType, exploration_type
 
-from torchrl_cvae.modules.gaussian_mlp import GaussianMLP
+# Re-exported: the prediction keys used to live here.
+from torchrl_cvae._keys import PREDICTED_OBSERVATION, PREDICTED_REWARD, PREDICTED_TARGET
+from torchrl_cvae.modules.gaussian_mlp import GaussianMLP, sampling_is_random
 from torchrl_cvae.modules.normalizer import Normalizer
 
 CONDITION_KEY = ("cvae", "condition")
@@ -42,14 +43,23 @@ POSTERIOR_LOC, POSTERIOR_SCALE = ("posterior", "loc"), ("posterior", "scale")
 PRIOR_LOC, PRIOR_SCALE = ("prior", "loc"), ("prior", "scale")
 LATENT_KEY = "latent"
 DECODER_LOC, DECODER_SCALE = ("decoder", "loc"), ("decoder", "scale")
-PREDICTED_TARGET = ("prediction", "target")
-PREDICTED_OBSERVATION = ("prediction", "observation")
-PREDICTED_REWARD = ("prediction", "reward")
 
-
-def sampling_is_random() -> bool:
-    """Whether Gaussian heads should sample (``RANDOM`` or unset) or return their mean."""
-    return exploration_type() in (None, ExplorationType.RANDOM)
+__all__ = [
+    "CVAE",
+    "CONDITION_KEY",
+    "DECODER_LOC",
+    "DECODER_SCALE",
+    "LATENT_KEY",
+    "POSTERIOR_LOC",
+    "POSTERIOR_SCALE",
+    "PREDICTED_OBSERVATION",
+    "PREDICTED_REWARD",
+    "PREDICTED_TARGET",
+    "PRIOR_LOC",
+    "PRIOR_SCALE",
+    "TARGET_KEY",
+    "sampling_is_random",
+]
 
 
 class _GaussianSample(nn.Module):

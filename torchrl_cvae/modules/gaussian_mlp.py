@@ -1,4 +1,9 @@
-"""An MLP that outputs a diagonal Gaussian with a bounded, never-zero variance."""
+"""An MLP that outputs a diagonal Gaussian with a bounded, never-zero variance.
+
+Also the pieces every Gaussian head of the world models shares (the CVAE's and the ensemble's):
+MBPO's soft clamp of the log-variance between learnable bounds, its bound penalty, and the switch
+between sampling and returning the mean.
+"""
 
 from __future__ import annotations
 
@@ -7,6 +12,43 @@ from collections.abc import Sequence
 import torch
 from torch import nn
 from torch.nn import functional as F
+from torchrl.envs.utils import ExplorationType, exploration_type
+
+__all__ = ["GaussianMLP", "log_var_bound_penalty", "sampling_is_random", "soft_clamp_log_var"]
+
+
+def sampling_is_random() -> bool:
+    """Whether Gaussian heads should sample (``RANDOM`` or unset) or return their mean."""
+    return exploration_type() in (None, ExplorationType.RANDOM)
+
+
+def soft_clamp_log_var(
+    raw_log_var: torch.Tensor, min_log_var: torch.Tensor, max_log_var: torch.Tensor
+) -> torch.Tensor:
+    """MBPO's smooth clamp of a raw log-variance between (learnable) bounds.
+
+    ``lv = max - softplus(max - raw)``, then ``lv = min + softplus(lv - min)``: smooth, finite for
+    any finite input, within ``[min, max + log(1 + e^(min - max))]``, and gradients reach both
+    bounds (Janner et al. 2019, arXiv:1906.08253; Chua et al. 2018, arXiv:1805.12114). The bounds
+    broadcast against ``raw_log_var``.
+
+    Examples:
+        >>> raw = torch.tensor([-1e4, 0.0, 1e4])
+        >>> soft_clamp_log_var(raw, torch.tensor(-10.0), torch.tensor(0.5)).round(decimals=3)
+        tensor([-10.0000,  -0.4740,   0.5000])
+    """
+    log_var = max_log_var - F.softplus(max_log_var - raw_log_var)
+    return min_log_var + F.softplus(log_var - min_log_var)
+
+
+def log_var_bound_penalty(min_log_var: torch.Tensor, max_log_var: torch.Tensor) -> torch.Tensor:
+    """``sum(max_log_var) - sum(min_log_var)``: MBPO adds it (weight 0.01) to keep the bounds tight.
+
+    Examples:
+        >>> log_var_bound_penalty(torch.full((2,), -10.0), torch.full((2,), 0.5))
+        tensor(21.)
+    """
+    return max_log_var.sum() - min_log_var.sum()
 
 
 class GaussianMLP(nn.Module):
@@ -87,10 +129,9 @@ class GaussianMLP(nn.Module):
                 f"got {[list(t.shape) for t in inputs]}."
             )
         loc, raw_log_var = self.net(x).chunk(2, dim=-1)
-        log_var = self.max_log_var - F.softplus(self.max_log_var - raw_log_var)
-        log_var = self.min_log_var + F.softplus(log_var - self.min_log_var)
+        log_var = soft_clamp_log_var(raw_log_var, self.min_log_var, self.max_log_var)
         return loc, torch.exp(0.5 * log_var)
 
     def bound_penalty(self) -> torch.Tensor:
         """``sum(max_log_var) - sum(min_log_var)``: small when the learnable bounds are tight."""
-        return self.max_log_var.sum() - self.min_log_var.sum()
+        return log_var_bound_penalty(self.min_log_var, self.max_log_var)

@@ -1,6 +1,7 @@
-"""Loss modules of the CVAE world model (paper eqs. 7-10) and their functional math."""
+"""Losses of the world models (CVAE: paper eqs. 7-10; MBPO ensemble) and their functional math."""
 
 from torchrl_cvae.objectives.elbo import ELBOLoss
+from torchrl_cvae.objectives.ensemble_nll import EnsembleNLLLoss
 from torchrl_cvae.objectives.functional import (
     DEFAULT_MMD_BANDWIDTHS,
     gaussian_kl,
@@ -15,6 +16,7 @@ from torchrl_cvae.objectives.world_model_nll import WorldModelNLLLoss
 __all__ = [
     "DEFAULT_MMD_BANDWIDTHS",
     "ELBOLoss",
+    "EnsembleNLLLoss",
     "MMDLoss",
     "PriorDistillationLoss",
     "WorldModelNLLLoss",

@@ -40,10 +40,14 @@ class CVAELossBase(LossModule):
     tensor_keys: _AcceptedKeys
     cvae: CVAE
 
+    #: The world models a subclass accepts (the MMD loss also takes an ensemble).
+    _accepted_models: tuple[type, ...] = (CVAE,)
+
     def __init__(self, cvae: CVAE, *, reduction: str = "mean") -> None:
         super().__init__()
-        if not isinstance(cvae, CVAE):
-            raise TypeError(f"{type(self).__name__} expects a CVAE, got {type(cvae).__name__}.")
+        if not isinstance(cvae, self._accepted_models):
+            names = " or ".join(cls.__name__ for cls in self._accepted_models)
+            raise TypeError(f"{type(self).__name__} expects a {names}, got {type(cvae).__name__}.")
         if reduction not in ("mean", "sum", "none"):
             raise ValueError(f"reduction must be one of 'mean', 'sum', 'none', got {reduction!r}.")
         self.cvae = cvae

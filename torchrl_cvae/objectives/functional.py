@@ -50,15 +50,15 @@ def gaussian_nll(value: torch.Tensor, loc: torch.Tensor, scale: torch.Tensor) ->
 def rbf_kernel(
     x: torch.Tensor, y: torch.Tensor, bandwidths: Sequence[float] | torch.Tensor
 ) -> torch.Tensor:
-    """Sum of RBF kernels ``Σ_σ exp(−‖x_i − y_j‖² / (2σ²))`` between rows: ``[n, d], [m, d] -> [n, m]``."""
+    """Sum of RBF kernels ``Σ_σ exp(−‖x_i − y_j‖² / (2σ²))`` between rows: ``[..., n, d], [..., m, d] -> [..., n, m]``."""
     sigmas = torch.as_tensor(bandwidths, dtype=x.dtype, device=x.device)
-    # Direct differences, so that equal rows give exactly 0: the expanded form |x|² + |y|² − 2x·y
-    # leaves float32 rounding (~1e-6) there, which the smallest bandwidth (1e-3) turns into a large
-    # error on the kernel's diagonal. Not cdist: its default mode is the expanded form as well, and
-    # squaring its sqrt is a detour. The gradient, 2(x − y), is 0 (finite) at zero distance. The
-    # [n, m, d] intermediate is small for MMD batches (~256 rows, latent dim <= 30).
-    sq_dist = (x.unsqueeze(-2) - y.unsqueeze(-3)).pow(2).sum(-1)
-    return torch.exp(-sq_dist.unsqueeze(-1) / (2.0 * sigmas.pow(2))).sum(-1)
+    # Exact differences, so that equal rows give exactly 0: the expanded form |x|² + |y|² − 2x·y
+    # (cdist's default mode too) leaves float32 rounding (~1e-6) there, which the smallest
+    # bandwidth (1e-3) turns into a large error on the kernel's diagonal. cdist computes them
+    # without an [n, m, d] intermediate (AMPO's features have d = 200), and its gradient at zero
+    # distance is 0, hence finite.
+    dist = torch.cdist(x, y, compute_mode="donot_use_mm_for_euclid_dist")
+    return torch.exp(-dist.pow(2).unsqueeze(-1) / (2.0 * sigmas.pow(2))).sum(-1)
 
 
 def mmd_rbf(
@@ -68,31 +68,39 @@ def mmd_rbf(
     *,
     unbiased: bool = True,
 ) -> torch.Tensor:
-    """Squared maximum mean discrepancy between samples ``x [n, d]`` and ``y [m, d]``: a scalar.
+    """Squared maximum mean discrepancy between samples ``x [..., n, d]`` and ``y [..., m, d]``.
 
-    The kernel is :func:`rbf_kernel` (a sum over ``bandwidths``). The unbiased estimator drops the
-    diagonal terms of the within-sample sums, so it can be slightly negative when both samples come
-    from one distribution; the biased (V-statistic) estimator is always ≥ 0.
+    Leading dims are batch dims (one MMD² per ensemble member, say): the result has their shape, a
+    scalar for plain ``[n, d]`` inputs. The kernel is :func:`rbf_kernel` (a sum over
+    ``bandwidths``). The unbiased estimator drops the diagonal terms of the within-sample sums, so
+    it can be slightly negative when both samples come from one distribution; the biased
+    (V-statistic) estimator is always ≥ 0.
 
     Examples:
         >>> x = torch.randn(64, 2)
         >>> bool(mmd_rbf(x, x + 3.0) > mmd_rbf(x, torch.randn(64, 2)))
         True
+        >>> mmd_rbf(torch.randn(7, 32, 4), torch.randn(7, 16, 4)).shape  # per member
+        torch.Size([7])
     """
-    if x.ndim != 2 or y.ndim != 2 or x.shape[-1] != y.shape[-1]:
+    if x.ndim < 2 or x.ndim != y.ndim or x.shape[:-2] != y.shape[:-2] or x.shape[-1] != y.shape[-1]:
         raise ValueError(
-            f"mmd_rbf expects x [n, d] and y [m, d] with one d, got {list(x.shape)} and {list(y.shape)}."
+            f"mmd_rbf expects x [..., n, d] and y [..., m, d] with the same leading dims and d, "
+            f"got {list(x.shape)} and {list(y.shape)}."
         )
-    n, m = x.shape[0], y.shape[0]
+    n, m = x.shape[-2], y.shape[-2]
     k_xx, k_yy = rbf_kernel(x, x, bandwidths), rbf_kernel(y, y, bandwidths)
     k_xy = rbf_kernel(x, y, bandwidths)
+    pair = (-2, -1)
     if unbiased:
         if n < 2 or m < 2:
             raise ValueError(
                 f"the unbiased MMD needs at least 2 samples on each side, got {n} and {m}."
             )
-        term_xx = (k_xx.sum() - k_xx.diagonal().sum()) / (n * (n - 1))
-        term_yy = (k_yy.sum() - k_yy.diagonal().sum()) / (m * (m - 1))
+        diag_xx = k_xx.diagonal(dim1=-2, dim2=-1).sum(-1)
+        diag_yy = k_yy.diagonal(dim1=-2, dim2=-1).sum(-1)
+        term_xx = (k_xx.sum(pair) - diag_xx) / (n * (n - 1))
+        term_yy = (k_yy.sum(pair) - diag_yy) / (m * (m - 1))
     else:
-        term_xx, term_yy = k_xx.mean(), k_yy.mean()
-    return term_xx + term_yy - 2.0 * k_xy.mean()
+        term_xx, term_yy = k_xx.mean(pair), k_yy.mean(pair)
+    return term_xx + term_yy - 2.0 * k_xy.mean(pair)

@@ -1,4 +1,4 @@
-"""MMD model-adaptation loss (paper eq. 10)."""
+"""MMD model-adaptation loss: the paper's eq. 10 for the CVAE, AMPO's for the ensemble."""
 
 from __future__ import annotations
 
@@ -13,24 +13,34 @@ from tensordict.utils import NestedKey, unravel_key
 
 from torchrl_cvae._utils import MissingKeyError
 from torchrl_cvae.modules.cvae import CVAE, POSTERIOR_LOC, POSTERIOR_SCALE, PRIOR_LOC, PRIOR_SCALE
+from torchrl_cvae.modules.ensemble import GaussianEnsemble
 from torchrl_cvae.objectives._cvae_loss import CVAELossBase
 from torchrl_cvae.objectives.functional import DEFAULT_MMD_BANDWIDTHS, mmd_rbf
 
 
 class MMDLoss(CVAELossBase):
-    """MMD² between encoder features of real transitions and prior features of simulated ones (eq. 10).
+    """MMD² between features of real transitions and of simulated ones (model adaptation).
 
-    Real transitions (s, a, s', r) from the real buffer give z_e ~ q_θ(z|s,a,Δs,r); simulated
-    (s, a) pairs from the model buffer give z_m ~ p_θ̂(z|s,a). Minimising MMD²(z_e, z_m) pulls the
-    environment model's features on its own rollouts towards the features of real data. The kernel
-    is a sum of RBF kernels over ``bandwidths``; the unbiased estimator can be slightly negative.
+    For a :class:`~torchrl_cvae.modules.CVAE` (the paper's eq. 10): real transitions (s, a, s', r)
+    from the real buffer give encoder features z_e ~ q_θ(z|s,a,Δs,r); simulated (s, a) pairs from
+    the model buffer give prior features z_m ~ p_θ̂(z|s,a). Minimising MMD²(z_e, z_m) pulls the
+    environment model's features on its own rollouts towards the features of real data.
 
-    The input is a tensordict with two sub-tensordicts of any batch sizes: ``"real"`` (full
-    transitions) and ``"model"`` (``observation`` and ``action``), e.g.
+    For a :class:`~torchrl_cvae.modules.GaussianEnsemble` (AMPO, Shen et al. 2020,
+    arXiv:2010.09546, its MMD variant): the features of both real and simulated (s, a) are each
+    member's last hidden layer; the loss is AMPO's ``sqrt(max(Σ_members MMD², 1e-6))``, and its
+    gradient reaches every hidden layer. (AMPO trains a copy of the layers for the simulated data
+    and copies it back after the round; one set of layers trained on both is the same end state
+    without the copy.) ``feature`` and ``update`` concern the CVAE only.
+
+    The kernel is a sum of RBF kernels over ``bandwidths``; the unbiased estimator can be slightly
+    negative. The input is a tensordict with two sub-tensordicts of any batch sizes: ``"real"``
+    (full transitions) and ``"model"`` (``observation`` and ``action``), e.g.
     ``TensorDict(real=real_batch, model=model_batch)``.
 
     Args:
-        cvae: the :class:`~torchrl_cvae.modules.CVAE`.
+        world_model: the :class:`~torchrl_cvae.modules.CVAE` or the
+            :class:`~torchrl_cvae.modules.GaussianEnsemble` (kept as ``self.cvae`` for both).
 
     Keyword Args:
         bandwidths: RBF bandwidths σ. Default: AMPO's ``[1e-3, 5e-3, 1e-2, 5e-2, 0.1, 1, 5, 10]``.
@@ -39,10 +49,12 @@ class MMDLoss(CVAELossBase):
         update: ``"prior"`` (encoder features detached, the default) or ``"prior_and_encoder"``.
         unbiased: use the unbiased estimator. Default: ``True``.
 
-    Output keys: ``loss_mmd`` and the detached diagnostic ``mmd``.
+    Output keys: ``loss_mmd`` and the detached diagnostic ``mmd`` (for the ensemble, the square
+    root above).
 
     Examples:
         >>> from tensordict import TensorDict
+        >>> from torchrl_cvae.modules import GaussianEnsemble
         >>> cvae = CVAE(3, 1, encoder_cells=(16,), prior_cells=(16,), decoder_cells=(16,))
         >>> real = TensorDict(observation=torch.randn(8, 3), action=torch.randn(8, 1),
         ...                   next=TensorDict(observation=torch.randn(8, 3),
@@ -50,6 +62,10 @@ class MMDLoss(CVAELossBase):
         ...                   batch_size=[8])
         >>> model = TensorDict(observation=torch.randn(6, 3), action=torch.randn(6, 1), batch_size=[6])
         >>> MMDLoss(cvae)(TensorDict(real=real, model=model))["loss_mmd"].shape
+        torch.Size([])
+        >>> ensemble = GaussianEnsemble(3, 1, num_members=3, num_elites=2, num_cells=(16, 16),
+        ...                             weight_decays=(0.0, 0.0, 0.0))
+        >>> MMDLoss(ensemble)(TensorDict(real=real, model=model))["loss_mmd"].shape
         torch.Size([])
     """
 
@@ -69,10 +85,11 @@ class MMDLoss(CVAELossBase):
     default_keys = _AcceptedKeys
     tensor_keys: _AcceptedKeys
     _schedulable_buffers = frozenset({"coeff"})
+    _accepted_models = (CVAE, GaussianEnsemble)
 
     def __init__(
         self,
-        cvae: CVAE,
+        cvae: CVAE | GaussianEnsemble,
         *,
         bandwidths: Sequence[float] = DEFAULT_MMD_BANDWIDTHS,
         coeff: float = 1.0,
@@ -120,17 +137,32 @@ class MMDLoss(CVAELossBase):
                 raise MissingKeyError(
                     f"MMDLoss: missing sub-tensordict {key!r} (expected 'real' and 'model')."
                 )
-        real = cvae.condition(self._inputs(tensordict.get(keys.real)))
-        with torch.set_grad_enabled(self.update == "prior_and_encoder" and torch.is_grad_enabled()):
-            real = cvae.encoder(cvae.target(real))
-            z_real = self._features(real.get(POSTERIOR_LOC), real.get(POSTERIOR_SCALE))
-        model = cvae.prior(
-            cvae.condition(self._inputs(tensordict.get(keys.model), with_targets=False))
-        )
-        z_model = self._features(model.get(PRIOR_LOC), model.get(PRIOR_SCALE))
-        mmd = mmd_rbf(
-            z_real.flatten(0, -2), z_model.flatten(0, -2), self.bandwidths, unbiased=self.unbiased
-        )
+        if isinstance(cvae, GaussianEnsemble):
+            mmd = self._ensemble_mmd(tensordict.get(keys.real), tensordict.get(keys.model))
+        else:
+            mmd = self._cvae_mmd(tensordict.get(keys.real), tensordict.get(keys.model))
         out = TensorDict(loss_mmd=self.coeff * mmd, mmd=mmd.detach())
         self._clear_weakrefs(tensordict, out)
         return out
+
+    def _cvae_mmd(self, real: TensorDictBase, model: TensorDictBase) -> torch.Tensor:
+        cvae = self.cvae
+        real = cvae.condition(self._inputs(real))
+        with torch.set_grad_enabled(self.update == "prior_and_encoder" and torch.is_grad_enabled()):
+            real = cvae.encoder(cvae.target(real))
+            z_real = self._features(real.get(POSTERIOR_LOC), real.get(POSTERIOR_SCALE))
+        model = cvae.prior(cvae.condition(self._inputs(model, with_targets=False)))
+        z_model = self._features(model.get(PRIOR_LOC), model.get(PRIOR_SCALE))
+        return mmd_rbf(
+            z_real.flatten(0, -2), z_model.flatten(0, -2), self.bandwidths, unbiased=self.unbiased
+        )
+
+    def _ensemble_mmd(self, real: TensorDictBase, model: TensorDictBase) -> torch.Tensor:
+        ensemble = self.cvae
+        real = self._inputs(real, with_targets=False)
+        model = self._inputs(model, with_targets=False)
+        obs, act = ensemble.observation_key, ensemble.action_key
+        h_real = ensemble.features(real.get(obs), real.get(act)).flatten(1, -2)  # [E, N, H]
+        h_model = ensemble.features(model.get(obs), model.get(act)).flatten(1, -2)
+        per_member = mmd_rbf(h_real, h_model, self.bandwidths, unbiased=self.unbiased)
+        return per_member.sum().clamp_min(1e-6).sqrt()

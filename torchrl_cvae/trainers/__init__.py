@@ -1,6 +1,28 @@
-"""Training routines for the world model."""
+"""Training routines: world-model rounds, model adaptation and policy updates, behind the
+contracts of :mod:`torchrl_cvae.trainers.protocols`."""
 
 from torchrl_cvae.trainers.cvae_model_trainer import CVAEModelTrainer
+from torchrl_cvae.trainers.ddpg_updater import DDPGUpdater
+from torchrl_cvae.trainers.early_stopping import (
+    FitResult,
+    fit_with_early_stopping,
+    holdout_score,
+    holdout_split,
+)
+from torchrl_cvae.trainers.ensemble_model_trainer import EnsembleModelTrainer
+from torchrl_cvae.trainers.guarded_update import GuardedUpdater
+from torchrl_cvae.trainers.mmd_adapter import MMDAdapter
 from torchrl_cvae.trainers.sac_updater import SACUpdater
 
-__all__ = ["CVAEModelTrainer", "SACUpdater"]
+__all__ = [
+    "CVAEModelTrainer",
+    "DDPGUpdater",
+    "EnsembleModelTrainer",
+    "FitResult",
+    "GuardedUpdater",
+    "MMDAdapter",
+    "SACUpdater",
+    "fit_with_early_stopping",
+    "holdout_score",
+    "holdout_split",
+]

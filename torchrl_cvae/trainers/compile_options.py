@@ -1,4 +1,7 @@
-"""Inductor settings that make a compiled SAC loss fast on CPU.
+"""Inductor settings that make a compiled SAC or DDPG loss fast on CPU.
+
+Everything from ``torch._inductor``/``torch._functorch`` is imported on first use, when an updater
+is built with ``compile=True``: an eager run never depends on those private modules.
 
 Why a partitioner: by default AOTAutograd splits the joint forward/backward graph with a min-cut
 "rematerialisation" partitioner. For ReLU MLPs it saves a ``bool`` mask (``relu_out <= 0``) per
@@ -14,29 +17,51 @@ batch x width, negligible at RL sizes.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import functools
 from typing import Any
-
-import torch
-from torch._inductor.custom_graph_pass import CustomPartitionerFn, get_hash_for_files
 
 __all__ = ["SaveActivationsPartitioner", "inductor_compile_kwargs"]
 
 
-class SaveActivationsPartitioner(CustomPartitionerFn):
-    """AOTAutograd partitioner that saves forward activations for the backward (no bool masks)."""
+@functools.cache
+def _partitioner_class() -> type:
+    """Build :class:`SaveActivationsPartitioner` on first use.
 
-    def __call__(
-        self, gm: torch.fx.GraphModule, joint_inputs: Sequence[object], **kwargs: Any
-    ) -> tuple[torch.fx.GraphModule, torch.fx.GraphModule]:
-        from torch._functorch.partitioners import default_partition
+    Its base class lives in ``torch._inductor``: importing that here, at the top of the module,
+    would make every trainer import (and so every eager run) depend on inductor internals. The
+    class is built once (``functools.cache``), so ``isinstance`` checks and patches see one class.
+    """
+    from collections.abc import Sequence
 
-        kwargs.pop("compiler", None)  # a min-cut option that default_partition does not take
-        return default_partition(gm, joint_inputs, **kwargs)
+    import torch
+    from torch._inductor.custom_graph_pass import CustomPartitionerFn, get_hash_for_files
 
-    def uuid(self) -> bytes:
-        # Part of inductor's FX-graph cache key: a change to this file invalidates cached graphs.
-        return get_hash_for_files((__file__,))
+    class SaveActivationsPartitioner(CustomPartitionerFn):
+        """AOTAutograd partitioner that saves forward activations for the backward (no bool masks)."""
+
+        def __call__(
+            self, gm: torch.fx.GraphModule, joint_inputs: Sequence[object], **kwargs: Any
+        ) -> tuple[torch.fx.GraphModule, torch.fx.GraphModule]:
+            from torch._functorch.partitioners import default_partition
+
+            kwargs.pop("compiler", None)  # a min-cut option that default_partition does not take
+            return default_partition(gm, joint_inputs, **kwargs)
+
+        def uuid(self) -> bytes:
+            # Part of inductor's FX-graph cache key: a change to this file invalidates cached graphs.
+            return get_hash_for_files((__file__,))
+
+    # pickle (inductor may ship its config to compile workers) finds it through __getattr__ below
+    SaveActivationsPartitioner.__module__ = __name__
+    SaveActivationsPartitioner.__qualname__ = "SaveActivationsPartitioner"
+    return SaveActivationsPartitioner
+
+
+def __getattr__(name: str) -> Any:
+    # PEP 562: ``from compile_options import SaveActivationsPartitioner`` builds the class lazily
+    if name == "SaveActivationsPartitioner":
+        return _partitioner_class()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def inductor_compile_kwargs(options: dict[str, Any]) -> dict[str, Any]:
@@ -60,7 +85,7 @@ def inductor_compile_kwargs(options: dict[str, Any]) -> dict[str, Any]:
     if kwargs.get("backend", "inductor") != "inductor" or kwargs.get("mode") is not None:
         return kwargs
     inductor_options = dict(kwargs.get("options") or {})
-    inductor_options.setdefault("custom_partitioner_fn", SaveActivationsPartitioner())
+    inductor_options.setdefault("custom_partitioner_fn", _partitioner_class()())
     inductor_options.setdefault("fallback_random", True)
     kwargs["options"] = inductor_options
     return kwargs

@@ -1,20 +1,35 @@
-"""One model-training round of the CVAE (method.md §4): normalisers, ELBO, distillation, NLL, MMD."""
+"""One model-training round of the CVAE (docs/method.md): normalisers, ELBO, distillation, NLL."""
 
 from __future__ import annotations
 
-import copy
 import time
 from collections.abc import Callable
 
 import torch
 from tensordict import TensorDict, TensorDictBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
-from tqdm.auto import tqdm
 
-from torchrl_cvae._utils import check_tensor
-from torchrl_cvae.modules.cvae import CVAE, PREDICTED_OBSERVATION, PREDICTED_REWARD
-from torchrl_cvae.objectives import ELBOLoss, MMDLoss, PriorDistillationLoss, WorldModelNLLLoss
-from torchrl_cvae.objectives.functional import DEFAULT_MMD_BANDWIDTHS
+from torchrl_cvae._keys import PREDICTED_OBSERVATION, PREDICTED_REWARD
+from torchrl_cvae.modules.cvae import CVAE
+from torchrl_cvae.objectives import ELBOLoss, PriorDistillationLoss, WorldModelNLLLoss
+from torchrl_cvae.trainers._checks import check_transitions
+from torchrl_cvae.trainers.early_stopping import (
+    fit_with_early_stopping,
+    holdout_score,
+    holdout_split,
+)
+
+
+#: The keys of :meth:`CVAEModelTrainer.evaluate`.
+EVALUATE_KEYS = (
+    "elbo",
+    "prior_kl",
+    "env_nll",
+    "one_step_mse",
+    "zero_change_mse",
+    "reward_mse",
+    "constant_reward_mse",
+)
 
 
 class CVAEModelTrainer:
@@ -34,7 +49,8 @@ class CVAEModelTrainer:
     (``early_stopping_metric="mse"``), or the phase's own loss (``"loss"``: −ELBO, env NLL); the
     distillation phase always scores the prior KL. The NLL score mostly tracks the easy, near-
     deterministic state dimensions and stops before the reward is learnt; the MSE weighs every
-    standardised dimension alike. :meth:`adapt` is step 5, MMD adaptation (eq. 10), for after model rollouts exist.
+    standardised dimension alike.
+    Step 5, MMD adaptation (eq. 10), is :class:`~torchrl_cvae.trainers.MMDAdapter`'s.
     Weights and optimiser states persist between rounds; nothing is reset.
 
     Args:
@@ -49,8 +65,6 @@ class CVAEModelTrainer:
         patience / min_improvement: early stopping. Default: ``5`` / ``0.01``.
         distill / finetune_nll: run steps 3 / 4. Default: ``True`` / ``True``.
         kl_coeff, num_samples, bound_coeff: passed to the losses.
-        mmd_lr / mmd_betas: Adam of the adaptation steps. Default: ``1e-4`` / ``(0.5, 0.999)`` (AMPO).
-        mmd_coeff, mmd_bandwidths, mmd_feature, mmd_update: passed to :class:`~torchrl_cvae.objectives.MMDLoss`.
         early_stopping_metric: ``"mse"`` (default) or ``"loss"``, see above.
         progress: show a tqdm bar per phase. Default: ``False``.
 
@@ -82,12 +96,6 @@ class CVAEModelTrainer:
         kl_coeff: float = 1.0,
         num_samples: int = 1,
         bound_coeff: float = 0.01,
-        mmd_lr: float = 1e-4,
-        mmd_betas: tuple[float, float] = (0.5, 0.999),
-        mmd_coeff: float = 1.0,
-        mmd_bandwidths: tuple[float, ...] = DEFAULT_MMD_BANDWIDTHS,
-        mmd_feature: str = "mean",
-        mmd_update: str = "prior",
         early_stopping_metric: str = "mse",
         progress: bool = False,
     ) -> None:
@@ -119,23 +127,33 @@ class CVAEModelTrainer:
         )
         self.distill_loss = PriorDistillationLoss(cvae)
         self.nll_loss = WorldModelNLLLoss(cvae, num_samples=num_samples, bound_coeff=bound_coeff)
-        self.mmd_loss = MMDLoss(
-            cvae, bandwidths=mmd_bandwidths, coeff=mmd_coeff, feature=mmd_feature, update=mmd_update
-        )
         adam = dict(lr=lr, weight_decay=weight_decay)
         self.elbo_optim = torch.optim.Adam(cvae.parameters(), **adam)
         self.distill_optim = torch.optim.Adam(cvae.prior.parameters(), **adam)
         self.nll_optim = torch.optim.Adam(
             [*cvae.prior.parameters(), *cvae.decoder.parameters()], **adam
         )
-        adapted = [*cvae.prior.parameters()]
-        if mmd_update == "prior_and_encoder":
-            adapted += [*cvae.encoder.parameters()]
-        self.mmd_optim = torch.optim.Adam(adapted, lr=mmd_lr, betas=mmd_betas)
         self.rounds = 0
         self.nonfinite_steps = 0  # optimiser steps skipped for a non-finite loss, all rounds
 
     # ------------------------------------------------------------------------------ public API
+    @property
+    def metric_keys(self) -> tuple[str, ...]:
+        """The keys of the dict :meth:`train` returns."""
+        phases = [("elbo_epochs", "elbo_holdout_best")]
+        if self.distill:
+            phases.append(("distill_epochs", "distill_holdout_prior_kl"))
+        if self.finetune_nll:
+            phases.append(("nll_epochs", "nll_holdout_best"))
+        return (
+            *(key for phase in phases for key in phase),
+            *(f"holdout_{k}" for k in EVALUATE_KEYS),
+            "num_train",
+            "num_holdout",
+            "nonfinite_steps",
+            "seconds",
+        )
+
     def train(self, data: TensorDictBase) -> dict[str, float]:
         """Run one model-training round on ``data`` (all real transitions, batch ``[N]``).
 
@@ -144,15 +162,7 @@ class CVAEModelTrainer:
         """
         start = time.perf_counter()
         data = self._check_data(data, "train")
-        n_holdout = min(int(self.holdout_ratio * data.shape[0]), self.max_holdout)
-        if data.shape[0] - n_holdout < 2 or n_holdout < 2:
-            raise ValueError(
-                f"train needs at least 2 hold-out and 2 training transitions (holdout_ratio="
-                f"{self.holdout_ratio}, max_holdout={self.max_holdout}), got {data.shape[0]} "
-                "transitions in all."
-            )
-        perm = torch.randperm(data.shape[0], device=data.device)
-        holdout, train = data[perm[:n_holdout]], data[perm[n_holdout:]]
+        train, holdout = holdout_split(data, self.holdout_ratio, self.max_holdout, where="train")
         self.cvae.fit_normalizers(train)
 
         mse = self.early_stopping_metric == "mse"
@@ -188,7 +198,7 @@ class CVAEModelTrainer:
         self.rounds += 1
         metrics.update(
             num_train=float(train.shape[0]),
-            num_holdout=float(n_holdout),
+            num_holdout=float(holdout.shape[0]),
             nonfinite_steps=float(self.nonfinite_steps),
             seconds=time.perf_counter() - start,
         )
@@ -225,32 +235,6 @@ class CVAEModelTrainer:
             constant_reward_mse=reward.var(unbiased=False).item(),
         )
 
-    def adapt(self, real: TensorDictBase, model: TensorDictBase, *, steps: int) -> dict[str, float]:
-        """MMD adaptation (eq. 10): ``steps`` Adam steps on minibatches of real and simulated data.
-
-        ``real`` holds full transitions, ``model`` (s, a) pairs, each at least one row; both are
-        checked, as in :meth:`train`, before anything changes.
-        """
-        if steps < 0:
-            raise ValueError(f"steps must be >= 0, got {steps}.")
-        real = self._check_data(real, "adapt", argument="real")
-        model = self._check_data(model, "adapt", argument="model", with_targets=False)
-        mmd_values = []
-        for _ in range(steps):
-            batch = TensorDict(
-                real=_sample(real, self.batch_size), model=_sample(model, self.batch_size)
-            )
-            out = self.mmd_loss(batch)
-            self.mmd_optim.zero_grad(set_to_none=True)
-            out["loss_mmd"].backward()
-            self.mmd_optim.step()
-            mmd_values.append(out["mmd"].item())
-        return dict(
-            mmd_first=mmd_values[0] if mmd_values else float("nan"),
-            mmd_last=mmd_values[-1] if mmd_values else float("nan"),
-            adapt_steps=float(steps),
-        )
-
     def state_dict(self) -> dict:
         """Optimiser states and the round counter (the CVAE's weights are in ``cvae.state_dict()``)."""
         return dict(
@@ -259,13 +243,12 @@ class CVAEModelTrainer:
             elbo_optim=self.elbo_optim.state_dict(),
             distill_optim=self.distill_optim.state_dict(),
             nll_optim=self.nll_optim.state_dict(),
-            mmd_optim=self.mmd_optim.state_dict(),
         )
 
     def load_state_dict(self, state: dict) -> None:
         self.rounds = state["rounds"]
         self.nonfinite_steps = state["nonfinite_steps"]
-        for name in ("elbo_optim", "distill_optim", "nll_optim", "mmd_optim"):
+        for name in ("elbo_optim", "distill_optim", "nll_optim"):
             getattr(self, name).load_state_dict(state[name])
 
     # -------------------------------------------------------------------------------- internals
@@ -279,26 +262,10 @@ class CVAEModelTrainer:
     ) -> TensorDictBase:
         # Everything is checked before the caller changes any state (normalisers, weights, Adam):
         # a failure inside torch would leave the model half-updated.
-        cvae = self.cvae
         where = f"CVAEModelTrainer.{method}"
         if argument is not None:
             where = f"{where}, argument {argument!r}"
-        if data.batch_size.numel() == 0:
-            raise ValueError(
-                f"{where}: needs at least one row, got batch size {list(data.batch_size)}."
-            )
-        if data.ndim != 1:
-            data = data.reshape(-1)
-        # int data would be cast silently, float64 data fail inside the first layer
-        dtype = next(cvae.parameters()).dtype
-        dims = {cvae.observation_key: cvae.observation_dim, cvae.action_key: cvae.action_dim}
-        if with_targets:
-            dims.update({cvae.next_observation_key: cvae.observation_dim, cvae.reward_key: 1})
-        for key, last_dim in dims.items():
-            check_tensor(
-                data, key, last_dim=last_dim, dtype=dtype, where=where, batch_shape=data.batch_size
-            )
-        return data.select(*dims)
+        return check_transitions(data, self.cvae, where, with_targets=with_targets)
 
     def _fit(
         self,
@@ -309,53 +276,36 @@ class CVAEModelTrainer:
         holdout_metric: Callable[[TensorDictBase], torch.Tensor],
         phase: str,
     ) -> tuple[float, float]:
-        best = self._holdout(loss_module, holdout, holdout_metric)
-        best_state = copy.deepcopy(self.cvae.state_dict())
-        stale = 0
-        bar = tqdm(
-            total=self.max_epochs, desc=f"model/{phase}", disable=not self.progress, leave=False
-        )
-        for epoch in range(1, self.max_epochs + 1):
-            for index in torch.randperm(train.shape[0], device=train.device).split(self.batch_size):
-                out = loss_module(train[index])
-                loss = sum(v for k, v in out.items() if k.startswith("loss_"))
-                if not torch.isfinite(loss):  # skip the step, keep the weights finite
-                    self.nonfinite_steps += 1
-                    continue
-                optimizer.zero_grad(set_to_none=True)
-                loss.backward()
-                optimizer.step()
-            current = self._holdout(loss_module, holdout, holdout_metric)
-            bar.update(1)
-            bar.set_postfix(holdout=f"{current:.4g}")
-            if (best - current) / max(abs(best), 1e-8) > self.min_improvement:
-                best, stale = current, 0
-                best_state = copy.deepcopy(self.cvae.state_dict())
-            else:
-                stale += 1
-                if stale >= self.patience:
-                    break
-        bar.close()
-        self.cvae.load_state_dict(best_state)
-        return float(epoch), best
+        # MBPO's early stopping, shared with the ensemble trainer (trainers/early_stopping.py).
+        def loss_fn(batch: TensorDictBase) -> torch.Tensor:
+            out = loss_module(batch)
+            return sum(v for k, v in out.items() if k.startswith("loss_"))
 
-    @torch.no_grad()
-    def _holdout(self, loss_module, holdout: TensorDictBase, metric) -> float:
-        # The losses sample z: evaluate with the same noise every epoch (common random numbers),
-        # so early stopping compares weights, not draws, and the caller's RNG stream is untouched.
-        devices = (
-            [holdout.device] if holdout.device is not None and holdout.device.type == "cuda" else []
+        result = fit_with_early_stopping(
+            self.cvae,
+            optimizer,
+            loss_fn,
+            lambda: (
+                train[index]
+                for index in torch.randperm(train.shape[0], device=train.device).split(
+                    self.batch_size
+                )
+            ),
+            lambda: self._holdout(loss_module, holdout, holdout_metric),
+            max_epochs=self.max_epochs,
+            patience=self.patience,
+            min_improvement=self.min_improvement,
+            progress=self.progress,
+            desc=f"model/{phase}",
         )
-        with torch.random.fork_rng(devices=devices):
-            torch.manual_seed(0)
-            total = 0.0
-            for chunk in holdout.split(4096):
-                total += metric(loss_module(chunk)).item() * chunk.shape[0]
-        return total / holdout.shape[0]
+        self.nonfinite_steps += result.nonfinite_steps
+        return float(result.epochs), result.best
+
+    def _holdout(self, loss_module, holdout: TensorDictBase, metric) -> float:
+        # The losses sample z: holdout_score evaluates with the same noise every epoch (common
+        # random numbers), so early stopping compares weights, not draws, and the caller's RNG
+        # stream is untouched.
+        return holdout_score(lambda chunk: metric(loss_module(chunk)), holdout)
 
     def _mean_over(self, data: TensorDictBase, loss_module, key: str) -> float:
         return self._holdout(loss_module, data, lambda out: out[key])
-
-
-def _sample(data: TensorDictBase, n: int) -> TensorDictBase:
-    return data[torch.randint(data.shape[0], (n,), device=data.device)]

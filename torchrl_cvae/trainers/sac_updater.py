@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import warnings
-from collections.abc import Callable
 from typing import Any, Literal
 
 import torch
@@ -13,22 +11,19 @@ from torch import nn
 from torchrl.data import TensorSpec
 from torchrl.objectives import SACLoss, SoftUpdate, ValueEstimators
 
-from torchrl_cvae.trainers.compile_options import inductor_compile_kwargs
+from torchrl_cvae.trainers.guarded_update import GuardedUpdater, check_tau
 
-__all__ = ["SACUpdater"]
+__all__ = ["FusedCriticSACLoss", "SACUpdater"]
 
-_METRIC_KEYS = ("loss_actor", "loss_qvalue", "loss_alpha", "alpha", "entropy")
+# (critic in-keys, out-key, layers): a layer is the params path of a Linear, or an activation
+_MLPPlan = tuple[list, Any, list]
 
 
-def _stacked_mlp_evaluator(qvalue_network: TensorDictModule) -> Callable | None:
-    """Evaluate all stacked critics of an MLP ``qvalue_network`` in one pass (fused twin Q).
+def _stacked_mlp_plan(qvalue_network: TensorDictModule) -> _MLPPlan | None:
+    """How to evaluate stacked copies of an MLP critic, or ``None`` if it is not a plain MLP.
 
-    ``SACLoss`` calls ``_vmap_qnetworkN0(td, params)`` with ``params`` stacked along a leading
-    ``[num_qvalue_nets]`` dim. Its default (``torch.vmap`` over ``to_module``) costs Python time and
-    does not compile cleanly (it mutates a pytree registry on every call). For a plain
-    ``Linear``/parameter-free-activation MLP the same result is: one ``addmm`` for the first layer
-    of all critics at once (the input is shared), then ``baddbmm`` per layer. Returns ``None``
-    (keep TorchRL's vmap) for any other architecture.
+    A plain MLP is an ``nn.Sequential`` of biased ``Linear`` layers and parameter-free,
+    buffer-free modules (activations), starting with a ``Linear``, with one out-key.
     """
     mlp = getattr(qvalue_network, "module", None)
     if not isinstance(mlp, nn.Sequential) or len(qvalue_network.out_keys) != 1:
@@ -43,11 +38,65 @@ def _stacked_mlp_evaluator(qvalue_network: TensorDictModule) -> Callable | None:
             return None
     if not layers or not isinstance(layers[0], tuple):
         return None
-    in_keys = list(qvalue_network.in_keys)
-    out_key = qvalue_network.out_keys[0]
+    return list(qvalue_network.in_keys), qvalue_network.out_keys[0], layers
 
-    def evaluate(tensordict: TensorDictBase, params: TensorDictBase) -> TensorDictBase:
+
+class FusedCriticSACLoss(SACLoss):
+    """:class:`~torchrl.objectives.SACLoss` whose stacked critics run as one fused MLP pass.
+
+    ``SACLoss`` evaluates its ``num_qvalue_nets`` critics through ``self._vmap_qnetworkN0(td,
+    params)``, with ``params`` stacked along a leading ``[num_qvalue_nets]`` dim; its
+    ``_make_vmap`` hook builds that callable (``torch.vmap`` over ``to_module``) in ``__init__``
+    and again in :meth:`set_vmap_randomness`. The vmap costs Python time and does not compile
+    cleanly (it mutates a pytree registry on every call). For a plain ``Linear``/activation MLP
+    critic the same numbers come from one ``addmm`` for the first layer of all critics at once
+    (the input is shared), then one ``baddbmm`` per layer: :meth:`_fused_critics`.
+
+    This class overrides ``_vmap_qnetworkN0`` with a read-only *property* (a data descriptor):
+    it returns :meth:`_fused_critics` whenever the critic is a plain MLP. Whatever assigns the
+    attribute, ``SACLoss._make_vmap`` from :meth:`set_vmap_randomness` included, only replaces the
+    vmap fallback used for other architectures, so the fast path cannot be silently undone.
+    Losses, parameters, targets and state-dict keys are those of ``SACLoss``
+    (Haarnoja et al. 2018, "Soft Actor-Critic Algorithms and Applications", arXiv:1812.05905).
+
+    Examples:
+        >>> from torchrl.data import Bounded
+        >>> from torchrl_cvae.modules import make_sac_actor, make_sac_qvalue
+        >>> spec = Bounded(-1.0, 1.0, shape=(2,))
+        >>> loss = FusedCriticSACLoss(make_sac_actor(4, spec, num_cells=(8,)),
+        ...                           make_sac_qvalue(4, 2, num_cells=(8,)), action_spec=spec)
+        >>> loss.set_vmap_randomness("different")  # rebuilds SACLoss' vmap evaluator
+        >>> loss.uses_fused_critics, loss._vmap_qnetworkN0 == loss._fused_critics
+        (True, True)
+    """
+
+    def _make_vmap(self) -> None:
+        # SACLoss.__init__ and set_vmap_randomness() call this hook: the plan is (re)built from
+        # the critic module, SACLoss' vmap evaluator is stored as the fallback (property setter)
+        self._fused_plan = _stacked_mlp_plan(self.qvalue_network)
+        super()._make_vmap()
+
+    @property
+    def uses_fused_critics(self) -> bool:
+        """Whether the critics run through :meth:`_fused_critics` (else TorchRL's vmap)."""
+        return self._fused_plan is not None
+
+    @property
+    def _vmap_qnetworkN0(self):  # noqa: N802 - SACLoss' name
+        if self._fused_plan is not None:
+            return self._fused_critics
+        return self.__dict__["_vmap_qnetworkN0_fallback"]
+
+    @_vmap_qnetworkN0.setter
+    def _vmap_qnetworkN0(self, value) -> None:  # noqa: N802
+        self.__dict__["_vmap_qnetworkN0_fallback"] = value
+
+    def _fused_critics(self, tensordict: TensorDictBase, params: TensorDictBase) -> TensorDictBase:
+        """All stacked critics on ``tensordict``: ``[num_qvalue_nets, *batch, 1]`` values."""
+        in_keys, out_key, layers = self._fused_plan
         x = torch.cat([tensordict.get(key) for key in in_keys], -1)
+        batch_shape = x.shape[:-1]
+        x = x.reshape(-1, x.shape[-1])  # addmm/baddbmm take one batch dim
         hidden = None
         for layer in layers:
             if not isinstance(layer, tuple):
@@ -62,20 +111,23 @@ def _stacked_mlp_evaluator(qvalue_network: TensorDictModule) -> Callable | None:
                 hidden = hidden.view(x.shape[0], n, out_f).transpose(0, 1)
             else:
                 hidden = torch.baddbmm(bias.unsqueeze(-2), hidden, weight.transpose(-1, -2))
+        hidden = hidden.reshape(hidden.shape[0], *batch_shape, hidden.shape[-1])
         return TensorDict({out_key: hidden}, batch_size=hidden.shape[:-1])
 
-    return evaluate
 
-
-class SACUpdater:
+class SACUpdater(GuardedUpdater):
     """SAC update step (twin Q, automatic entropy tuning, soft targets) on top of ``SACLoss``.
 
-    :attr:`loss_module` is a stock :class:`~torchrl.objectives.SACLoss` (SAC v2: no state-value
-    net, ``num_qvalue_nets=2``, ``delay_qvalue=True``, TD(0) with ``gamma``): it defines the
-    losses, the parameters and the target parameters. Bootstrapping stops on
-    ``("next", "terminated")`` only, so truncated transitions still bootstrap. :meth:`update`
-    performs one gradient step on actor, critics and ``log_alpha`` from the summed losses, then a
-    Polyak update ``target <- target + tau * (online - target)`` of the critic targets.
+    Soft Actor-Critic as in Haarnoja et al. 2018, "Soft Actor-Critic Algorithms and
+    Applications" (arXiv:1812.05905): SAC v2 (no state-value net), two critics, a learned entropy
+    coefficient. :attr:`loss_module` is a :class:`FusedCriticSACLoss` (``SACLoss`` with the
+    critics run as one fused MLP pass; ``num_qvalue_nets=2``, ``delay_qvalue=True``, TD(0) with
+    ``gamma``): it defines the losses, the parameters and the target parameters. Bootstrapping
+    stops on ``("next", "terminated")`` only, so truncated transitions still bootstrap.
+    :meth:`update` performs one gradient step on actor, critics and ``log_alpha`` from the summed
+    losses, then a Polyak update ``target <- target + tau * (online - target)`` of the critic
+    targets. The non-finite guard, the Polyak step, compilation and the state dict are those of
+    :class:`~torchrl_cvae.trainers.guarded_update.GuardedUpdater`.
 
     What makes it fast on CPU (measured in ``benchmarks/sac_update_throughput.py``):
 
@@ -85,12 +137,7 @@ class SACUpdater:
     * the target update is a single ``torch._foreach_lerp_`` over the critic/target tensors
       (a :class:`~torchrl.objectives.SoftUpdate` is still attached, so the loss does not warn);
     * grads are set to ``None`` rather than zeroed; the batch is narrowed to the loss' in-keys once;
-    * optionally (``compile=True``), the loss and its backward are compiled by inductor, which is
-      what makes the update faster than a hand-written eager one.
-
-    Non-finite guard: if the total loss or any gradient is not finite, no optimiser step and no
-    target update happen; :attr:`skipped_updates` and :attr:`consecutive_skips` are incremented
-    and the returned ``skipped`` is 1. A finite update resets :attr:`consecutive_skips`.
+    * optionally (``compile=True``), the loss and its backward are compiled by inductor.
 
     Args:
         actor: a probabilistic actor writing ``action`` (see
@@ -107,15 +154,10 @@ class SACUpdater:
         alpha_init: initial entropy coefficient. Default: ``1.0``.
         target_entropy: ``"auto"`` (``-action_dim``) or a number (per-task target). Default: ``"auto"``.
         loss_function: critic regression loss, ``"l2"``, ``"l1"`` or ``"smooth_l1"``. Default: ``"l2"``.
-        compile: ``False``; ``True`` to :func:`torch.compile` the loss forward (and through
-            AOTAutograd its backward) with inductor; or a dict of :func:`torch.compile` kwargs,
-            e.g. ``{"backend": "aot_eager"}``. With inductor, the joint graph is split by
-            :class:`~torchrl_cvae.trainers.compile_options.SaveActivationsPartitioner` (saved float
-            activations instead of bool ReLU masks, whose CPU kernels are slow). The finite check,
-            optimiser step and target update stay eager. Compilation happens on the first
-            :meth:`update`; if it fails (no C++ compiler, say), a ``RuntimeWarning`` names the
-            error and the updates run eagerly (:attr:`compiled` turns ``False``). Default:
-            ``False``.
+        compile: ``False``, ``True`` (inductor, with
+            :class:`~torchrl_cvae.trainers.compile_options.SaveActivationsPartitioner`) or a dict
+            of :func:`torch.compile` kwargs; see
+            :class:`~torchrl_cvae.trainers.guarded_update.GuardedUpdater`. Default: ``False``.
 
     Examples:
         >>> import torch
@@ -136,6 +178,10 @@ class SACUpdater:
         (0, 0)
     """
 
+    algorithm = "SAC"
+    loss_keys = ("loss_actor", "loss_qvalue", "loss_alpha")
+    metric_keys = ("loss_actor", "loss_qvalue", "loss_alpha", "alpha", "entropy")
+
     def __init__(
         self,
         actor: TensorDictModule,
@@ -152,14 +198,12 @@ class SACUpdater:
         loss_function: Literal["l2", "l1", "smooth_l1"] = "l2",
         compile: bool | dict[str, Any] = False,
     ) -> None:
-        if not 0.0 < tau <= 1.0:
-            raise ValueError(f"tau must be in (0, 1], got {tau}.")
+        check_tau(tau)
         if loss_function not in ("l2", "l1", "smooth_l1"):
             raise ValueError(
                 f"loss_function must be 'l2', 'l1' or 'smooth_l1', got {loss_function!r}."
             )
-        self.tau = float(tau)
-        self.loss_module = SACLoss(
+        loss = FusedCriticSACLoss(
             actor,
             qvalue,
             num_qvalue_nets=2,
@@ -169,17 +213,12 @@ class SACUpdater:
             target_entropy=target_entropy,
             delay_qvalue=True,
         )
-        self.loss_module.make_value_estimator(ValueEstimators.TD0, gamma=gamma)
+        loss.make_value_estimator(ValueEstimators.TD0, gamma=gamma)
         # Registers the updater on the loss (no "No target network updater" warning); the
-        # arithmetic of its step is done below with one foreach call on the same tensors.
-        self.target_updater = SoftUpdate(self.loss_module, tau=tau)
-        self.loss_module.target_entropy  # materialise the lazy buffer: stable state_dict keys
-        evaluator = _stacked_mlp_evaluator(self.loss_module.qvalue_network)
-        if evaluator is not None:
-            self.loss_module._vmap_qnetworkN0 = evaluator
-        loss = self.loss_module
-        self._in_keys = list(loss.in_keys)
-        self.optimizer = torch.optim.Adam(
+        # arithmetic of its step is GuardedUpdater's one foreach call on the same tensors.
+        self.target_updater = SoftUpdate(loss, tau=tau)
+        loss.target_entropy  # materialise the lazy buffer: stable state_dict keys
+        optimizer = torch.optim.Adam(
             [
                 {"params": list(loss.actor_network_params.values(True, True)), "lr": actor_lr},
                 {"params": list(loss.qvalue_network_params.values(True, True)), "lr": critic_lr},
@@ -187,54 +226,16 @@ class SACUpdater:
             ],
             fused=True,
         )
-        self._params = [p for group in self.optimizer.param_groups for p in group["params"]]
         online = dict(loss.qvalue_network_params.items(True, True))
         target = dict(loss.target_qvalue_network_params.items(True, True))
-        # load_state_dict copies in place, so these stay the live tensors after a restore
-        self._online = [online[key].data for key in online]
-        self._target = [target[key].data for key in online]
-        self.skipped_updates = 0
-        self.consecutive_skips = 0
-        self._loss_step = self._compute_loss
-        self._compile_checked = True
-        if compile:
-            options = inductor_compile_kwargs(compile if isinstance(compile, dict) else {})
-            self._loss_step = torch.compile(self._compute_loss, **options)
-            self._compile_checked = False  # compilation happens on the first call
-
-    @property
-    def compiled(self) -> bool:
-        """Whether the loss runs compiled (``False`` after falling back to eager)."""
-        return self._loss_step != self._compute_loss  # bound methods: compare with ==, not is
-
-    def _run_loss(self, batch: TensorDictBase) -> tuple[torch.Tensor, TensorDictBase, torch.Tensor]:
-        if self._compile_checked:
-            return self._loss_step(batch)
-        try:
-            result = self._loss_step(batch)
-        except Exception as err:  # noqa: BLE001 - a compiler failure, or a bad batch:
-            result = self._compute_loss(batch)  # a bad batch raises here, with eager's error
-            root: BaseException = err
-            # BackendCompilerFailed keeps the compiler's own error as inner_exception
-            while (inner := getattr(root, "inner_exception", None) or root.__cause__) is not None:
-                root = inner
-            reason = (str(root).strip().splitlines() or [""])[0]
-            warnings.warn(
-                f"torch.compile of the SAC loss failed ({type(root).__name__}: {reason}); "
-                "the SAC updates run eagerly.",
-                RuntimeWarning,
-                stacklevel=3,
-            )
-            self._loss_step = self._compute_loss
-        self._compile_checked = True
-        return result
-
-    def _compute_loss(
-        self, batch: TensorDictBase
-    ) -> tuple[torch.Tensor, TensorDictBase, torch.Tensor]:
-        out = self.loss_module(batch)
-        total = out["loss_actor"] + out["loss_qvalue"] + out["loss_alpha"]
-        return total, out.detach(), batch.get(self.loss_module.tensor_keys.priority)
+        super().__init__(
+            loss,
+            optimizer,
+            online=list(online.values()),
+            target=[target[key] for key in online],
+            tau=tau,
+            compile=compile,
+        )
 
     def update(self, batch: TensorDictBase) -> TensorDictBase:
         """One gradient step on actor, critics and alpha, then the soft target update.
@@ -248,41 +249,4 @@ class SACUpdater:
             A TensorDict of detached scalars: ``loss_actor``, ``loss_qvalue``, ``loss_alpha``,
             ``alpha``, ``entropy`` and ``skipped`` (1 when the step was skipped as non-finite).
         """
-        total, out, td_error = self._run_loss(batch.select(*self._in_keys))
-        batch.set(self.loss_module.tensor_keys.priority, td_error.detach())
-        self.optimizer.zero_grad(set_to_none=True)
-        total.backward()
-        grads = [p.grad for p in self._params if p.grad is not None]
-        finite = torch.isfinite(total)
-        if grads:
-            finite = finite & torch.stack(torch._foreach_norm(grads)).isfinite().all()
-        if bool(finite):
-            self.optimizer.step()
-            with torch.no_grad():
-                torch._foreach_lerp_(self._target, self._online, self.tau)
-            self.consecutive_skips = 0
-            skipped = 0
-        else:
-            self.optimizer.zero_grad(set_to_none=True)
-            self.skipped_updates += 1
-            self.consecutive_skips += 1
-            skipped = 1
-        metrics = out.select(*_METRIC_KEYS)
-        metrics.set("skipped", torch.tensor(skipped))
-        return metrics
-
-    def state_dict(self) -> dict[str, Any]:
-        """Loss module (actor, critics, targets, ``log_alpha``), optimiser and counters."""
-        return {
-            "loss_module": self.loss_module.state_dict(),
-            "optimizer": self.optimizer.state_dict(),
-            "skipped_updates": self.skipped_updates,
-            "consecutive_skips": self.consecutive_skips,
-        }
-
-    def load_state_dict(self, state_dict: dict[str, Any]) -> None:
-        """Restore what :meth:`state_dict` returned (in place: optimiser references stay valid)."""
-        self.loss_module.load_state_dict(state_dict["loss_module"])
-        self.optimizer.load_state_dict(state_dict["optimizer"])
-        self.skipped_updates = int(state_dict["skipped_updates"])
-        self.consecutive_skips = int(state_dict["consecutive_skips"])
+        return super().update(batch)

@@ -1,0 +1,146 @@
+"""What the update-throughput benchmarks share: batches, timing, compiling variants, the report."""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import statistics
+import time
+import traceback
+from collections.abc import Callable
+
+import torch
+from _report import machine_info, write_json
+from tensordict import TensorDict
+from torch import nn
+
+Update = Callable[[TensorDict], object]
+
+
+def common_args(description: str, default_out: str) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(description=description)
+    parser.add_argument("--out", default=default_out)
+    parser.add_argument(
+        "--threads", type=int, default=None, help="torch threads (default: torch's)"
+    )
+    parser.add_argument("--batch-size", type=int, default=256)
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--steps", type=int, default=50, help="updates per timed repeat")
+    parser.add_argument("--warmup", type=int, default=10)
+    parser.add_argument(
+        "--cells", type=int, nargs="+", default=[256, 256], help="hidden widths of every net"
+    )
+    args = parser.parse_args()
+    if args.threads is not None:
+        torch.set_num_threads(args.threads)
+    return args
+
+
+def random_batches(n: int, batch_size: int, obs_dim: int, act_dim: int) -> list[TensorDict]:
+    """``n`` batches of random transitions, actions in ``[-1, 1]``, 5 % terminal."""
+
+    def one() -> TensorDict:
+        flags = torch.rand(batch_size, 1) < 0.05
+        return TensorDict(
+            observation=torch.randn(batch_size, obs_dim),
+            action=torch.rand(batch_size, act_dim) * 2 - 1,
+            next=TensorDict(
+                observation=torch.randn(batch_size, obs_dim),
+                reward=torch.randn(batch_size, 1),
+                done=flags,
+                terminated=flags.clone(),
+                batch_size=[batch_size],
+            ),
+            batch_size=[batch_size],
+        )
+
+    return [one() for _ in range(n)]
+
+
+def with_params(module: nn.Module, params: TensorDict) -> nn.Module:
+    """A copy of ``module`` whose parameters are fresh clones of ``params`` (keys = module paths)."""
+    module = copy.deepcopy(module)
+    for key, value in params.items(True, True):
+        if not value.requires_grad:
+            continue  # buffers (e.g. TanhModule bounds) are copied with the module already
+        owner = module.get_submodule(".".join(key[:-1]))
+        setattr(owner, key[-1], nn.Parameter(value.detach().clone()))
+    return module
+
+
+def add_compiled(
+    variants: dict[str, Update],
+    compile_info: dict[str, dict],
+    name: str,
+    build: Callable[[], Update],
+    batches: list[TensorDict],
+) -> None:
+    """Build ``name``, run it 3 times (the first calls compile) and record how long it took."""
+    start = time.perf_counter()
+    try:
+        fn = build()
+        for i in range(3):  # first calls compile (and may recompile once)
+            fn(batches[i])
+        variants[name] = fn
+        compile_info[name] = {"ok": True, "compile_s": round(time.perf_counter() - start, 2)}
+    except Exception as err:  # report, don't hide: torch.compile may not work on every CPU
+        compile_info[name] = {
+            "ok": False,
+            "error": f"{type(err).__name__}: {err}",
+            "traceback": traceback.format_exc(limit=3),
+        }
+
+
+def measure_and_report(
+    name: str,
+    args: argparse.Namespace,
+    config: dict,
+    variants: dict[str, Update],
+    compile_info: dict[str, dict],
+    batches: list[TensorDict],
+    references: tuple[str, ...] = ("hand_written", "hand_written_compile"),
+) -> dict:
+    """Time the variants interleaved over repeats, print a table, write the JSON; return results.
+
+    Each variant's ``ratio_to_<reference>`` is its median updates/s over the reference's.
+    """
+    for fn in variants.values():
+        for i in range(args.warmup):
+            fn(batches[i % len(batches)])
+    rates: dict[str, list[float]] = {key: [] for key in variants}
+    for _ in range(args.repeats):  # interleaved: every variant sees the same machine load
+        for key, fn in variants.items():
+            start = time.perf_counter()
+            for i in range(args.steps):
+                fn(batches[i % len(batches)])
+            rates[key].append(args.steps / (time.perf_counter() - start))
+
+    refs = [ref for ref in references if ref in rates]
+    medians = {key: statistics.median(r) for key, r in rates.items()}
+    results = {
+        key: {
+            "updates_per_s": round(medians[key], 1),
+            **{f"ratio_to_{ref}": round(medians[key] / medians[ref], 3) for ref in refs},
+            "all_repeats": [round(x, 1) for x in r],
+        }
+        for key, r in rates.items()
+    }
+    print(
+        f"threads={torch.get_num_threads()} batch={args.batch_size} "
+        f"repeats={args.repeats}x{args.steps} updates"
+    )
+    print(f"{'variant':<22} {'updates/s':>10}" + "".join(f" {'/' + ref:>22}" for ref in refs))
+    for key, row in results.items():
+        ratios = "".join(f" {row[f'ratio_to_{ref}']:>22.3f}" for ref in refs)
+        print(f"{key:<22} {row['updates_per_s']:>10.1f}{ratios}")
+    for key, info in compile_info.items():
+        print(f"{key}: " + (f"compiled in {info['compile_s']} s" if info["ok"] else info["error"]))
+    payload = {
+        "benchmark": name,
+        "config": {**config, **vars(args)},
+        "machine": machine_info(),
+        "results": results,
+        "compile": compile_info,
+    }
+    write_json(payload, args.out)
+    return results

@@ -1,0 +1,4 @@
+# @package _global_
+# The smoke preset's model adaptation: a few steps.
+adaptation:
+  steps: 5

@@ -1,0 +1,135 @@
+"""MBPO's probabilistic-ensemble world model as a TorchRL environment."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import torch
+from torchrl.data import TensorSpec, Unbounded
+from torchrl.envs import EnvBase
+
+from torchrl_cvae.envs.learned_model_env import LearnedModelEnv, TerminationFn
+from torchrl_cvae.modules.ensemble import GaussianEnsemble
+
+
+class EnsembleWorldModel(LearnedModelEnv):
+    """MBPO's environment model as a TorchRL ``ModelBasedEnvBase``; a drop-in for the CVAE's.
+
+    A step draws one elite member of the :class:`~torchrl_cvae.modules.GaussianEnsemble` per row,
+    uniformly at random, and predicts (Δs, r) with it: a Gaussian sample under
+    ``ExplorationType.RANDOM`` (or none set, as in a plain ``rollout``), the member's mean under
+    ``DETERMINISTIC``/``MEAN``/``MODE`` (the member is drawn in every mode, as in MBPO). It returns
+    s' = s + Δs and r; ``terminated``/``done`` come from ``termination_fn(s, a, s')`` (default:
+    never), ``truncated`` is always ``False``. Janner et al. 2019, "When to Trust Your Model:
+    Model-Based Policy Optimization", arXiv:1906.08253; Chua et al. 2018, arXiv:1805.12114.
+
+    The key schema, start states, partial resets, input checks and specs are those of
+    :class:`~torchrl_cvae.CVAEWorldModel` (both are :class:`~torchrl_cvae.envs.LearnedModelEnv`),
+    so rollout code runs unchanged on either. ``ensemble.rollout_mode`` picks how a step is
+    computed (``"sampled"``: only the drawn members; ``"all"``: every member, then pick), with the
+    same result.
+
+    Args:
+        ensemble: the :class:`~torchrl_cvae.modules.GaussianEnsemble` (shared, not copied).
+
+    Keyword Args:
+        observation_spec: spec of one observation, shape ``[obs_dim]`` (float32).
+        action_spec: spec of one action, shape ``[act_dim]``.
+        reward_spec: spec of the reward. Default: unbounded ``[1]``.
+        termination_fn: ``fn(s, a, s') -> bool [*batch, 1]``. Default: never terminates.
+        device: where the env and the model live. Default: the ensemble's device.
+        batch_size: a fixed batch size, or ``None`` (default) for any batch.
+        validate_inputs: check each step's inputs. Default: ``True``.
+
+    Examples:
+        >>> from tensordict import TensorDict
+        >>> from torchrl.envs import GymEnv, TransformedEnv, DoubleToFloat
+        >>> from torchrl.envs.utils import check_env_specs
+        >>> real_env = TransformedEnv(GymEnv("InvertedPendulum-v5"), DoubleToFloat())
+        >>> model_env = EnsembleWorldModel.from_env(real_env, num_members=3, num_elites=2,
+        ...                                         num_cells=(32,), weight_decays=(1e-4, 1e-4))
+        >>> start = TensorDict(observation=torch.zeros(16, 4), batch_size=[16])
+        >>> model_env.rollout(5, tensordict=start).shape
+        torch.Size([16, 5])
+        >>> check_env_specs(model_env, tensordict=model_env.reset(start))
+    """
+
+    world_model: GaussianEnsemble
+
+    def __init__(
+        self,
+        ensemble: GaussianEnsemble,
+        *,
+        observation_spec: TensorSpec,
+        action_spec: TensorSpec,
+        reward_spec: TensorSpec | None = None,
+        termination_fn: TerminationFn | None = None,
+        device: torch.device | str | None = None,
+        batch_size: Sequence[int] | torch.Size | None = None,
+        validate_inputs: bool = True,
+    ) -> None:
+        if not isinstance(ensemble, GaussianEnsemble):
+            raise TypeError(
+                f"EnsembleWorldModel expects a GaussianEnsemble, got {type(ensemble).__name__}."
+            )
+        if observation_spec.shape[-1:] != (ensemble.observation_dim,) or action_spec.shape[-1:] != (
+            ensemble.action_dim,
+        ):
+            raise ValueError(
+                f"specs (observation {list(observation_spec.shape)}, action "
+                f"{list(action_spec.shape)}) do not match the ensemble "
+                f"(observation_dim={ensemble.observation_dim}, action_dim={ensemble.action_dim})."
+            )
+        super().__init__(
+            ensemble,
+            observation_spec=observation_spec,
+            action_spec=action_spec,
+            reward_spec=reward_spec,
+            termination_fn=termination_fn,
+            observation_key=ensemble.observation_key,
+            action_key=ensemble.action_key,
+            device=device,
+            batch_size=batch_size,
+            validate_inputs=validate_inputs,
+        )
+
+    @property
+    def ensemble(self) -> GaussianEnsemble:
+        """The underlying :class:`~torchrl_cvae.modules.GaussianEnsemble`."""
+        return self.world_model
+
+    @classmethod
+    def from_env(
+        cls,
+        env: EnvBase,
+        *,
+        termination_fn: TerminationFn | None = None,
+        device: torch.device | str | None = None,
+        batch_size: Sequence[int] | torch.Size | None = None,
+        validate_inputs: bool = True,
+        **ensemble_kwargs: Any,
+    ) -> EnsembleWorldModel:
+        """Build a fresh ensemble sized for ``env`` (``"observation"`` and action specs), wrap it.
+
+        ``ensemble_kwargs`` go to :class:`~torchrl_cvae.modules.GaussianEnsemble` (``num_members``,
+        ``num_elites``, ``num_cells``, ...). The model works in float32: give the real env
+        ``DoubleToFloat()`` so that its observations (the start states) are float32 too.
+        """
+        obs_spec = env.observation_spec_unbatched["observation"]
+        act_spec = env.action_spec_unbatched
+        if len(obs_spec.shape) != 1 or len(act_spec.shape) != 1:
+            raise ValueError(
+                f"from_env needs flat observation and action specs, got {list(obs_spec.shape)} and "
+                f"{list(act_spec.shape)}."
+            )
+        ensemble = GaussianEnsemble(obs_spec.shape[-1], act_spec.shape[-1], **ensemble_kwargs)
+        return cls(
+            ensemble,
+            observation_spec=Unbounded(shape=obs_spec.shape, dtype=torch.float32),
+            action_spec=act_spec,
+            termination_fn=termination_fn,
+            device=device,
+            batch_size=batch_size,
+            validate_inputs=validate_inputs,
+        )
