@@ -61,10 +61,11 @@ def with_params(module: nn.Module, params: TensorDict) -> nn.Module:
     """A copy of ``module`` whose parameters are fresh clones of ``params`` (keys = module paths)."""
     module = copy.deepcopy(module)
     for key, value in params.items(True, True):
-        if not value.requires_grad:
-            continue  # buffers (e.g. TanhModule bounds) are copied with the module already
         owner = module.get_submodule(".".join(key[:-1]))
-        setattr(owner, key[-1], nn.Parameter(value.detach().clone()))
+        if key[-1] in owner._buffers:  # e.g. TanhModule's bounds: stay buffers
+            owner.register_buffer(key[-1], value.detach().clone())
+        else:
+            setattr(owner, key[-1], nn.Parameter(value.detach().clone()))
     return module
 
 
@@ -117,22 +118,28 @@ def measure_and_report(
 
     refs = [ref for ref in references if ref in rates]
     medians = {key: statistics.median(r) for key, r in rates.items()}
+    # the best repeat is the least disturbed by other processes: on a shared machine compare those
+    bests = {key: max(r) for key, r in rates.items()}
     results = {
         key: {
             "updates_per_s": round(medians[key], 1),
             **{f"ratio_to_{ref}": round(medians[key] / medians[ref], 3) for ref in refs},
+            "best_updates_per_s": round(bests[key], 1),
+            **{f"best_ratio_to_{ref}": round(bests[key] / bests[ref], 3) for ref in refs},
             "all_repeats": [round(x, 1) for x in r],
         }
         for key, r in rates.items()
     }
     print(
         f"threads={torch.get_num_threads()} batch={args.batch_size} "
-        f"repeats={args.repeats}x{args.steps} updates"
+        f"repeats={args.repeats}x{args.steps} updates; median (best) of the repeats"
     )
-    print(f"{'variant':<22} {'updates/s':>10}" + "".join(f" {'/' + ref:>22}" for ref in refs))
+    print(f"{'variant':<22} {'updates/s':>16}" + "".join(f" {'/' + ref:>24}" for ref in refs))
     for key, row in results.items():
-        ratios = "".join(f" {row[f'ratio_to_{ref}']:>22.3f}" for ref in refs)
-        print(f"{key:<22} {row['updates_per_s']:>10.1f}{ratios}")
+        ratios = "".join(
+            f" {row[f'ratio_to_{ref}']:>15.3f} ({row[f'best_ratio_to_{ref}']:.3f})" for ref in refs
+        )
+        print(f"{key:<22} {row['updates_per_s']:>8.1f} ({row['best_updates_per_s']:>5.1f}){ratios}")
     for key, info in compile_info.items():
         print(f"{key}: " + (f"compiled in {info['compile_s']} s" if info["ok"] else info["error"]))
     payload = {

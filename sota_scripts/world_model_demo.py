@@ -1,7 +1,7 @@
 """World-model demo: train the CVAE on real InvertedPendulum-v5 transitions, print hold-out metrics.
 
 Collects ``--steps`` random-policy transitions from the real env, runs one model-training round
-(method.md §4: normalisers, ELBO, prior distillation, NLL fine-tuning), reports the hold-out
+(docs/method.md §4: normalisers, ELBO, prior distillation, NLL fine-tuning), reports the hold-out
 metrics next to the zero-change predictor, then rolls a random policy out in the learned model.
 
     python sota_scripts/world_model_demo.py [--steps 5000] [--seed 0] [--early-stopping-metric mse]

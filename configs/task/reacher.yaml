@@ -1,6 +1,6 @@
 # @package task
 # Reacher-v5 (2-DoF planar reacher). Neither MBPO nor AMPO publish a config for it: loop
-# values are MBPO's defaults for tasks other than InvertedPendulum (method.md section 5).
+# values are MBPO's defaults for tasks other than InvertedPendulum (docs/method.md §5).
 name: reacher
 max_episode_steps: null  # null = Gymnasium's registered length; preset=paper sets 150
 target_entropy: -2.0  # no published value; SAC's default heuristic -dim(A)

@@ -13,9 +13,8 @@ ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "sota_scripts"))
 
 import cvae_mbpo  # noqa: E402
-import run_dir as run_dir_module  # noqa: E402
 from mbpo_config import validate  # noqa: E402
-from mbpo_utils import COLUMNS, TIME_COLUMNS  # noqa: E402
+from mbpo_utils import BASE_COLUMNS, MODEL_LOOP_COLUMNS, TIME_COLUMNS  # noqa: E402
 from run_dir import RunError  # noqa: E402
 
 
@@ -35,9 +34,14 @@ def test_smoke_preset_end_to_end(tmp_path):
     )
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert f"results: {run_dir}/metrics.csv" in proc.stdout
-    assert "eval_return=" in proc.stderr and "t_sac=" in proc.stderr  # the progress bar
+    assert "eval_return=" in proc.stderr and "t_policy=" in proc.stderr  # the progress bar
     frame = pd.read_csv(run_dir / "metrics.csv")
-    assert list(frame.columns) == list(COLUMNS)
+    columns = list(frame.columns)
+    assert columns[: len(BASE_COLUMNS)] == list(BASE_COLUMNS)
+    assert columns[-len(TIME_COLUMNS) :] == list(TIME_COLUMNS)
+    assert set(MODEL_LOOP_COLUMNS) <= set(columns)
+    # every metric of the CVAE trainer has a column (none dropped), e.g. the reward baseline
+    assert frame["model/holdout_constant_reward_mse"].notna().all()
     assert frame["env_steps"].tolist() == [100, 200, 300, 400]
     assert frame["eval/return_mean"].notna().all()
     assert (
@@ -45,25 +49,25 @@ def test_smoke_preset_end_to_end(tmp_path):
         < frame["model/holdout_zero_change_mse"].iloc[-1]
     )
     assert (frame["model/rounds"] == [1, 2, 3, 4]).all()
-    assert frame["sac/updates"].iloc[-1] == 310  # utd 1, from the batch that reaches step 100
+    assert frame["policy/updates"].iloc[-1] == 310  # utd 1, from the batch that reaches step 100
     assert (run_dir / "checkpoint.pt").exists() and (run_dir / "config.yaml").exists()
     state = torch.load(run_dir / "checkpoint.pt", weights_only=False)
     # the real buffer holds exactly the 400 real steps: model rollouts never enter it
     assert state["real_rb"]["data"].shape == (400,)
-    assert state["real_rb"]["writer"]["_write_count"] == 400
-    assert state["model_rb"]["writer"]["_write_count"] == 4 * 200  # 4 rounds x 200 starts x k=1
+    assert state["real_rb"]["write_count"] == 400
+    assert state["model_rb"]["write_count"] == 4 * 200  # 4 rounds x 200 starts x k=1
 
 
 def test_bad_config_stops_before_any_work(tmp_path):
     proc = run_script(
         "cvae_mbpo.py",
         "preset=smoke",
-        "sac.real_ratio=2",
+        "rollout.real_ratio=2",
         f"run_dir={tmp_path / 'run'}",
         timeout=120,
     )
     assert proc.returncode == 1
-    assert "config error: sac.real_ratio=2.0 must be in [0, 1]." in proc.stderr
+    assert "config error: rollout.real_ratio=2.0 must be in [0, 1]." in proc.stderr
     assert not (tmp_path / "run").exists()
 
 
@@ -106,9 +110,9 @@ def test_a_run_without_checkpoint_says_how_to_go_on(tmp_path):
 def test_resume_with_another_config_is_refused(tmp_path):
     cvae_mbpo.train(smoke_cfg(tmp_path / "run", "total_frames=100"))
     with pytest.raises(
-        RunError, match=r"differs from the saved run's: sac.lr=0.1 \(saved: 0.0003\)"
+        RunError, match=r"differs from the saved run's: policy.lr=0.1 \(saved: 0.0003\)"
     ):
-        cvae_mbpo.train(smoke_cfg(tmp_path / "run", "resume=true", "sac.lr=0.1"))
+        cvae_mbpo.train(smoke_cfg(tmp_path / "run", "resume=true", "policy.lr=0.1"))
     with pytest.raises(RunError, match=r"compile=True \(saved: False\)\. Resume with the saved"):
         cvae_mbpo.train(smoke_cfg(tmp_path / "run", "resume=true", "compile=true"))
 
@@ -122,12 +126,12 @@ def test_non_finite_updates_stop_the_run(tmp_path, monkeypatch):
         return batch
 
     monkeypatch.setattr(cvae_mbpo, "sample_mixed", poisoned)
-    with pytest.raises(FloatingPointError, match="20 SAC updates in a row had non-finite"):
+    with pytest.raises(FloatingPointError, match="20 policy updates in a row had non-finite"):
         cvae_mbpo.train(smoke_cfg(tmp_path / "run", "max_consecutive_nonfinite=20"))
     # the last checkpoint (epoch 1, 100 env steps: written after the first 10 skipped updates,
     # before the 20th stopped the run) is intact and holds only finite values
     state = torch.load(tmp_path / "run" / "checkpoint.pt", weights_only=False)
-    assert state["counters"]["env_steps"] == 100
+    assert state["loop"]["env_steps"] == 100
 
 
 @pytest.mark.slow
@@ -154,7 +158,7 @@ def test_multi_process_collection(tmp_path):
     assert proc.returncode == 0, proc.stderr[-3000:]
     frame = pd.read_csv(run_dir / "metrics.csv")
     assert frame["env_steps"].tolist() == [100, 200]
-    assert frame["sac/updates"].iloc[-1] == 110
+    assert frame["policy/updates"].iloc[-1] == 110
 
 
 @pytest.mark.slow
@@ -174,6 +178,6 @@ def test_compiled_sac_updates_in_the_pipeline_resume_exactly(tmp_path, recwarn):
         smoke_cfg(tmp_path / "split", "compile=true", "total_frames=300", "resume=true")
     )
     full, split = csv_without_times(tmp_path / "full"), csv_without_times(tmp_path / "split")
-    assert full["env_steps"].tolist() == [100, 200, 300] and full["sac/updates"].iloc[-1] == 210
+    assert full["env_steps"].tolist() == [100, 200, 300] and full["policy/updates"].iloc[-1] == 210
     pd.testing.assert_frame_equal(full, split)
     assert not [w for w in recwarn if "torch.compile of the SAC loss failed" in str(w.message)]

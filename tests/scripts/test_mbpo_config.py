@@ -22,7 +22,8 @@ def test_every_task_and_preset_validates(task, preset):
     assert cfg.task.name == task
     if preset == "paper":
         assert cfg.task.max_episode_steps == 150
-    assert cfg.sac.utd_ratio == cfg.task.utd_ratio
+    if preset == "standard":
+        assert cfg.task.max_episode_steps is None  # Gymnasium's registered length
 
 
 def test_defaults_are_the_papers_inverted_pendulum():
@@ -32,28 +33,70 @@ def test_defaults_are_the_papers_inverted_pendulum():
         150,
         "cvae_mbpo",
     )
-    assert cfg.rollout.schedule == [1, 15, 1, 1] and cfg.sac.real_ratio == 0.05
+    assert cfg.task.rollout_schedule == [1, 15, 1, 1] and cfg.rollout.real_ratio == 0.05
     assert cfg.compile is True  # the smoke preset turns it off
+    assert (cfg.model.name, cfg.adaptation.name, cfg.policy.name) == ("cvae", "mmd", "sac")
 
 
-def test_ablation_switches_adaptation_off():
-    assert validate(composed("algorithm=cvae_no_adapt")).algorithm.mmd_adaptation is False
+@pytest.mark.parametrize(
+    "algorithm, model, adaptation, policy",
+    [
+        ("cvae_mbpo", "cvae", "mmd", "sac"),
+        ("cvae_no_adapt", "cvae", None, "sac"),
+        ("mbpo", "ensemble", None, "sac"),
+        ("ampo", "ensemble", "mmd", "sac"),
+        ("sac", None, None, "sac"),
+        ("ddpg", None, None, "ddpg"),
+    ],
+)
+@pytest.mark.parametrize("preset", ["paper", "smoke"])
+def test_each_algorithm_is_its_parts(algorithm, model, adaptation, policy, preset):
+    cfg = validate(composed(f"algorithm={algorithm}", f"preset={preset}"))
+    assert cfg.algorithm.name == algorithm
+    assert (cfg.model and cfg.model.name) == model
+    assert (cfg.adaptation and cfg.adaptation.name) == adaptation
+    assert cfg.policy.name == policy
+    assert (cfg.rollout is None) == (model is None)  # no stray sections from the presets
+
+
+def test_ampo_adaptation_budget_is_per_task_and_the_rest_is_shared():
+    hopper = validate(composed("algorithm=ampo", "task=hopper"))
+    pendulum = validate(composed("algorithm=ampo"))
+    assert (hopper.adaptation.steps, hopper.adaptation.stop_epoch) == (1000, 45)
+    assert (pendulum.adaptation.steps, pendulum.adaptation.batch_size) == (6, 64)
+    cvae = validate(composed("algorithm=cvae_mbpo", "task=hopper"))
+    assert cvae.adaptation.steps == 50  # the AMPO override is AMPO's alone
+    mbpo = validate(composed("algorithm=mbpo", "task=hopper"))
+    assert hopper.policy == mbpo.policy == cvae.policy and hopper.rollout == mbpo.rollout
+
+
+def test_no_value_is_written_twice():
+    """Every schema field is MISSING: the YAML tree is the only home of a value."""
+    import dataclasses
+
+    import mbpo_config
+
+    schemas = [mbpo_config.RunConfig, *(c for part in mbpo_config.PARTS.values() for c in part.values())]
+    schemas += [mbpo_config.TaskConfig, mbpo_config.RolloutConfig, mbpo_config.LoggerConfig]
+    for schema in schemas:
+        for f in dataclasses.fields(schema):
+            assert f.default in (dataclasses.MISSING, "???", None), (schema.__name__, f.name)
 
 
 @pytest.mark.parametrize(
     "overrides, message",
     [
         (
-            ["+sac.not_a_key=1"],
-            r"unknown key 'sac.not_a_key'; the keys of sac are \['alpha_init', ",
+            ["+policy.not_a_key=1"],
+            r"unknown key 'policy.not_a_key'; the keys of policy are \['alpha_init', ",
         ),
-        (["+foo=1"], r"unknown key 'foo'; the keys of the config are \['algorithm', "),
+        (["+foo=1"], r"unknown key 'foo'; the keys of the config are \['adaptation', 'algorithm', "),
         (
-            ["sac.batch_size=large"],
-            r"sac.batch_size: Value 'large' of type 'str' could not be converted to Integer",
+            ["policy.batch_size=large"],
+            r"policy.batch_size: Value 'large' of type 'str' could not be converted to Integer",
         ),
         (["total_frames=-10"], r"total_frames=-10 must be >= 1"),
-        (["sac.real_ratio=1.5"], r"sac.real_ratio=1.5 must be in \[0, 1\]"),
+        (["rollout.real_ratio=1.5"], r"rollout.real_ratio=1.5 must be in \[0, 1\]"),
         (
             ["logger.backend=tensorboard"],
             r"logger.backend='tensorboard' is not allowed; choose one of \['csv', 'wandb'\]",
@@ -63,8 +106,14 @@ def test_ablation_switches_adaptation_off():
             r"task.name='walker' is not allowed; choose one of \['hopper', 'inverted_pendulum'",
         ),
         (["eval_every=255"], r"eval_every=255 must be a multiple of frames_per_batch=10"),
-        (["rollout.schedule=[1,15,0,1]"], r"rollout.schedule"),
-        (["model.mmd.update=decoder"], r"model.mmd.update='decoder' is not allowed"),
+        (["task.rollout_schedule=[1,15,0,1]"], r"task.rollout_schedule"),
+        (["adaptation.update=decoder"], r"adaptation.update='decoder' is not allowed"),
+        (["algorithm=mbpo", "+model.latent_dim=3"], r"unknown key 'model.latent_dim'; the keys of model"),
+        (["algorithm=mbpo", "model.num_elites=9"], r"model.num_elites=9 must be in \[1, model.num_members=7\]"),
+        (["algorithm=sac", "model=cvae"], r"a world model \(model=...\) and its rollouts"),
+        (["algorithm=sac", "adaptation=mmd"], r"adaptation=mmd needs a world model; algorithm=sac"),
+        (["algorithm=cvae_no_adapt", "model.name=gru"], r"model.name='gru' is not allowed"),
+        (["task.utd_ratio=null"], r"no value for|task.utd_ratio"),
         (
             ["total_frames=400"],  # the paper preset explores randomly for 500 steps
             r"total_frames=400 must be >= task.init_random_frames=500: the run would end before",
@@ -75,7 +124,7 @@ def test_ablation_switches_adaptation_off():
         ),
         (["model.encoder_cells=[200,0]"], r"model.encoder_cells=\[200, 0\]: every layer width"),
         (["model.decoder_cells=[-1]"], r"model.decoder_cells=\[-1\]: every layer width"),
-        (["sac.num_cells=[0,256]"], r"sac.num_cells=\[0, 256\]: every layer width"),
+        (["policy.num_cells=[0,256]"], r"policy.num_cells=\[0, 256\]: every layer width"),
         (["model.latent_dim=0"], r"model.latent_dim=0 must be >= 1"),
         (["model.max_holdout=1"], r"model.max_holdout=1 must be >= 2"),
         (["max_nonfinite_env_steps=-1"], r"max_nonfinite_env_steps=-1 must be >= 0"),

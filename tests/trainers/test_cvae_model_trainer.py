@@ -92,21 +92,10 @@ class TestCVAEModelTrainer:
         for key in results[0][1]:
             assert torch.equal(results[0][1][key], results[1][1][key])
 
-    def test_adapt_reduces_mmd_and_moves_only_the_prior(self):
-        cvae = make_tiny_cvae()
-        trainer = CVAEModelTrainer(cvae, max_epochs=2, batch_size=64, mmd_lr=1e-2)
-        real = make_transitions((256,))
-        trainer.train(real)
-        model = make_transitions((256,)).exclude("next")
-        model["observation"] = model["observation"] + 2.0
-        encoder, decoder = (copy.deepcopy(m.state_dict()) for m in (cvae.encoder, cvae.decoder))
-        prior = copy.deepcopy(cvae.prior.state_dict())
-        metrics = trainer.adapt(real, model, steps=60)
-        assert metrics["mmd_last"] < 0.5 * metrics["mmd_first"]
-        for before, module in ((encoder, cvae.encoder), (decoder, cvae.decoder)):
-            for key, value in module.state_dict().items():
-                assert torch.equal(value, before[key])
-        assert any(not torch.equal(v, prior[k]) for k, v in cvae.prior.state_dict().items())
+    def test_metric_keys_are_what_train_returns(self):
+        for flags in (dict(), dict(distill=False), dict(finetune_nll=False)):
+            trainer = CVAEModelTrainer(make_tiny_cvae(), max_epochs=1, **flags)
+            assert set(trainer.train(make_transitions((100,)))) == set(trainer.metric_keys)
 
     def test_non_finite_loss_steps_are_skipped(self):
         cvae = make_tiny_cvae()
@@ -153,8 +142,6 @@ class TestCVAEModelTrainer:
             CVAEModelTrainer(make_tiny_cvae(), early_stopping_metric="nll")
         with pytest.raises(ValueError, match="holdout_ratio"):
             CVAEModelTrainer(make_tiny_cvae(), holdout_ratio=1.5)
-        with pytest.raises(ValueError, match="steps must be >= 0"):
-            trainer.adapt(make_transitions((20,)), make_transitions((20,)), steps=-1)
 
     @pytest.mark.parametrize(
         "corrupt, message",
@@ -191,33 +178,6 @@ class TestCVAEModelTrainer:
         for key, value in cvae.state_dict().items():  # normalisers included
             assert torch.equal(value, before[key]), key
         assert trainer.rounds == 0 and not trainer.elbo_optim.state_dict()["state"]
-
-    def test_bad_adapt_input_is_refused_before_any_state_change(self):
-        cvae = make_tiny_cvae()
-        trainer = CVAEModelTrainer(cvae, max_epochs=1)
-        real = make_transitions((100,))
-        model = real.exclude("next")
-        before = copy.deepcopy(cvae.state_dict())
-        cases = [
-            (real, model[:0], r"argument 'model': needs at least one row, got batch size \[0\]"),
-            (real[:0], model, r"argument 'real': needs at least one row, got batch size \[0\]"),
-            (
-                real,
-                model.double(),
-                "argument 'model': 'observation' must have dtype torch.float32, got torch.float64",
-            ),
-            (
-                real.clone().set("action", real["action"].long()),
-                model,
-                "argument 'real': 'action' must have dtype torch.float32, got torch.int64",
-            ),
-        ]
-        for real_arg, model_arg, message in cases:
-            with pytest.raises(ValueError, match="CVAEModelTrainer.adapt, " + message):
-                trainer.adapt(real_arg, model_arg, steps=2)
-        for key, value in cvae.state_dict().items():
-            assert torch.equal(value, before[key]), key
-        assert not trainer.mmd_optim.state_dict()["state"]
 
 
 def collect_inverted_pendulum(num_steps: int) -> TensorDict:

@@ -2,12 +2,10 @@ import copy
 
 import pytest
 import torch
-from _helpers import make_transitions
-from test_cvae_model_trainer import METRICS as CVAE_METRICS
-from test_cvae_model_trainer import collect_inverted_pendulum
+from _helpers import make_tiny_cvae, make_transitions
 
 from torchrl_cvae.modules import GaussianEnsemble
-from torchrl_cvae.trainers import EnsembleModelTrainer
+from torchrl_cvae.trainers import CVAEModelTrainer, EnsembleModelTrainer
 
 OBS, ACT, E = 3, 2, 4
 SHARED_METRICS = {
@@ -50,11 +48,11 @@ def assert_same_state(a, b, skip_normalizers=False):
 
 class TestEnsembleModelTrainer:
     def test_metrics_and_split(self):
-        metrics = EnsembleModelTrainer(make_ensemble(), max_epochs=2).train(
-            make_transitions((500,))
-        )
-        assert set(metrics) == METRICS
-        assert SHARED_METRICS <= CVAE_METRICS  # the same names where they mean the same
+        trainer = EnsembleModelTrainer(make_ensemble(), max_epochs=2)
+        metrics = trainer.train(make_transitions((500,)))
+        assert set(metrics) == METRICS and tuple(metrics) == trainer.metric_keys
+        # the same names as the CVAE trainer's where they mean the same
+        assert SHARED_METRICS <= set(CVAEModelTrainer(make_tiny_cvae()).metric_keys)
         assert metrics["num_holdout"] == 100 and metrics["num_train"] == 400
         assert all(isinstance(v, float) for v in metrics.values())
         assert (
@@ -236,6 +234,14 @@ class TestEnsembleModelTrainer:
             EnsembleModelTrainer(make_ensemble(), max_epochs=0)
         with pytest.raises(TypeError, match="expects a GaussianEnsemble"):
             EnsembleModelTrainer(torch.nn.Linear(1, 1))
+
+
+def collect_inverted_pendulum(num_steps: int):
+    from torchrl.envs import DoubleToFloat, GymEnv, TransformedEnv
+
+    env = TransformedEnv(GymEnv("InvertedPendulum-v5"), DoubleToFloat())
+    env.set_seed(0)
+    return env.rollout(num_steps, break_when_any_done=False)  # random policy, auto-resets
 
 
 def test_learns_inverted_pendulum_dynamics():

@@ -14,10 +14,14 @@ import warnings
 import pytest
 import torch
 from tensordict import TensorDict
+from torch import nn
 from torchrl.data import Bounded
+from torchrl.modules import ValueOperator
+from torchrl.objectives import SACLoss, SoftUpdate, ValueEstimators
 
 from torchrl_cvae.modules import make_sac_actor, make_sac_qvalue
 from torchrl_cvae.trainers import SACUpdater
+from torchrl_cvae.trainers.sac_updater import FusedCriticSACLoss
 from torchrl_cvae.trainers.compile_options import (
     SaveActivationsPartitioner,
     inductor_compile_kwargs,
@@ -186,6 +190,128 @@ class TestSACUpdater:
         assert compiled.compiled and len(calls) == 1
         for x, y in zip(snapshot(eager).values(), snapshot(compiled).values()):
             torch.testing.assert_close(x, y, rtol=1e-4, atol=1e-5)
+
+
+def count_calls(monkeypatch, owner, name: str) -> list:
+    """Patch ``owner.name`` (a class attribute) to record its calls; returns the record."""
+    calls = []
+    original = getattr(owner, name)
+
+    def counting(self, *args):
+        calls.append(name)
+        return original(self, *args)
+
+    monkeypatch.setattr(owner, name, counting)
+    return calls
+
+
+def record_fallback_calls(loss: FusedCriticSACLoss) -> list:
+    """Wrap the vmap evaluator SACLoss built; assigning goes through the property's setter."""
+    calls = []
+    fallback = loss.__dict__["_vmap_qnetworkN0_fallback"]
+
+    def recording(*args):
+        calls.append("vmap")
+        return fallback(*args)
+
+    loss._vmap_qnetworkN0 = recording
+    return calls
+
+
+class LayerNormCritic(nn.Module):
+    def __init__(self) -> None:
+        super().__init__()
+        self.net = nn.Sequential(
+            nn.Linear(OBS + ACT, 16), nn.LayerNorm(16), nn.ReLU(), nn.Linear(16, 1)
+        )
+
+    def forward(self, observation: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        return self.net(torch.cat([observation, action], -1))
+
+
+class TestFusedCriticSACLoss:
+    def test_the_fused_critics_are_what_runs(self, monkeypatch):
+        fused = count_calls(monkeypatch, FusedCriticSACLoss, "_fused_critics")
+        updater = make_updater()
+        loss = updater.loss_module
+        vmap = record_fallback_calls(loss)
+        assert loss.uses_fused_critics
+        updater.update(make_batch())
+        assert len(fused) == 3 and vmap == []  # actor loss, TD target, critic loss
+
+    def test_set_vmap_randomness_cannot_undo_the_fused_path(self, monkeypatch):
+        fused = count_calls(monkeypatch, FusedCriticSACLoss, "_fused_critics")
+        updater = make_updater()
+        loss = updater.loss_module
+        loss.set_vmap_randomness("different")  # SACLoss rebuilds and assigns its vmap evaluator
+        assert loss._vmap_qnetworkN0 == loss._fused_critics
+        vmap = record_fallback_calls(loss)
+        updater.update(make_batch())
+        assert len(fused) == 3 and vmap == []
+
+    def test_a_critic_that_is_not_a_plain_mlp_keeps_torchrls_vmap(self):
+        torch.manual_seed(0)
+        spec = Bounded(-1.0, 1.0, shape=(ACT,))
+        qvalue = ValueOperator(LayerNormCritic(), in_keys=["observation", "action"])
+        updater = SACUpdater(make_sac_actor(OBS, spec, num_cells=(16,)), qvalue, action_spec=spec)
+        assert not updater.loss_module.uses_fused_critics
+        vmap = record_fallback_calls(updater.loss_module)
+        metrics = updater.update(make_batch())
+        assert len(vmap) == 3 and int(metrics["skipped"]) == 0
+
+    def test_same_losses_gradients_and_update_as_stock_sacloss(self):
+        updater = make_updater(gamma=0.95)
+        fused = updater.loss_module
+        spec = Bounded(-1.0, 1.0, shape=(ACT,))
+        stock = SACLoss(  # other initial parameters: the fused loss' state is loaded below
+            make_sac_actor(OBS, spec, num_cells=(16, 16)),
+            make_sac_qvalue(OBS, ACT, num_cells=(16, 16)),
+            num_qvalue_nets=2,
+            loss_function="l2",
+            action_spec=spec,
+            delay_qvalue=True,
+        )
+        stock.make_value_estimator(ValueEstimators.TD0, gamma=0.95)
+        SoftUpdate(stock, tau=updater.tau)
+        stock.target_entropy
+        stock.load_state_dict(fused.state_dict())
+        batch = make_batch(16, terminated=torch.rand(16, 1) < 0.3)
+        outs, grads = [], []
+        for loss in (fused, stock):
+            torch.manual_seed(5)
+            out = loss(batch.clone())
+            (out["loss_actor"] + out["loss_qvalue"] + out["loss_alpha"]).backward()
+            outs.append(out.detach())
+            grads.append({k: p.grad.clone() for k, p in loss.named_parameters() if p.grad is not None})
+            loss.zero_grad(set_to_none=True)
+        torch.testing.assert_close(outs[0], outs[1])
+        assert grads[0].keys() == grads[1].keys() and len(grads[0]) > 0
+        for key in grads[0]:
+            torch.testing.assert_close(grads[0][key], grads[1][key], msg=key)
+        # one full update: the same step as a stock SACLoss with Adam and SoftUpdate
+        optim = torch.optim.Adam(
+            [
+                {"params": list(stock.actor_network_params.values(True, True))},
+                {"params": list(stock.qvalue_network_params.values(True, True))},
+                {"params": [stock.log_alpha]},
+            ],
+            lr=3e-4,
+        )
+        torch.manual_seed(6)
+        updater.update(batch.clone())
+        torch.manual_seed(6)
+        out = stock(batch.clone())
+        (out["loss_actor"] + out["loss_qvalue"] + out["loss_alpha"]).backward()
+        optim.step()
+        with torch.no_grad():
+            for p, t in zip(
+                stock.qvalue_network_params.values(True, True),
+                stock.target_qvalue_network_params.values(True, True),
+            ):
+                t.lerp_(p, updater.tau)
+        theirs = stock.state_dict()
+        for key, value in fused.state_dict().items():
+            torch.testing.assert_close(value, theirs[key], rtol=1e-6, atol=1e-7, msg=key)
 
 
 class TestInductorCompileKwargs:

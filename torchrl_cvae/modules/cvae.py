@@ -260,7 +260,7 @@ class CVAE(TensorDictModuleBase):
         return self._step_module
 
     def fit_normalizers(self, tensordict: TensorDictBase) -> None:
-        """Refit both normalisers on a batch of real transitions (method.md §4, step 1)."""
+        """Refit both normalisers on a batch of real transitions (docs/method.md §4, step 1)."""
         obs = tensordict.get(self.observation_key)
         self.condition_normalizer.fit(
             self.condition.module.raw(obs, tensordict.get(self.action_key))

@@ -35,7 +35,7 @@ EVALUATE_KEYS = (
 class CVAEModelTrainer:
     """Trains a :class:`~torchrl_cvae.modules.CVAE` on a buffer of real transitions, round after round.
 
-    :meth:`train` runs method.md §4 steps 1-4 on all real data so far:
+    :meth:`train` runs docs/method.md §4 steps 1-4 on all real data so far:
 
     1. refit the normalisers; split off a hold-out set (``holdout_ratio`` of the data, at most
        ``max_holdout`` transitions);

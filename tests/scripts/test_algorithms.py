@@ -1,0 +1,97 @@
+"""Every algorithm runs through the one loop: CSV, exact resume, and no per-algorithm code in it."""
+
+import ast
+import inspect
+import os
+import sys
+from pathlib import Path
+
+import pandas as pd
+import pytest
+import torch
+from _helpers import compose_run_config
+
+ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT / "sota_scripts"))
+
+import cvae_mbpo  # noqa: E402
+from algorithms import make_recipe  # noqa: E402
+from mbpo_config import validate  # noqa: E402
+from mbpo_utils import BASE_COLUMNS, TIME_COLUMNS, make_env  # noqa: E402
+
+from torchrl_cvae.trainers.protocols import Adapter, ModelTrainer, PolicyUpdater  # noqa: E402
+
+ALGORITHMS = ["cvae_mbpo", "cvae_no_adapt", "mbpo", "ampo", "sac", "ddpg"]
+# 4 epochs of 50 env steps (the first 2 random), rows and checkpoints every 50, a model round
+# every 100: the second half starts from a checkpoint between two model rounds.
+SHORT = ("preset=smoke", "task.epoch_length=50", "eval_every=50", "total_frames=200")
+
+
+def cfg_of(algorithm, run_dir, *overrides):
+    return validate(
+        compose_run_config(*SHORT, f"algorithm={algorithm}", f"run_dir={run_dir}", *overrides)
+    )
+
+
+def csv_without_times(run_dir):
+    return pd.read_csv(os.path.join(run_dir, "metrics.csv")).drop(columns=list(TIME_COLUMNS))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("algorithm", ALGORITHMS)
+def test_each_algorithm_runs_and_resumes_exactly(tmp_path, algorithm):
+    cvae_mbpo.train(cfg_of(algorithm, tmp_path / "full"))  # 4 epochs
+    cvae_mbpo.train(cfg_of(algorithm, tmp_path / "split", "total_frames=100"))  # 2 epochs
+    cvae_mbpo.train(cfg_of(algorithm, tmp_path / "split", "resume=true"))  # 2 more
+    full, split = csv_without_times(tmp_path / "full"), csv_without_times(tmp_path / "split")
+    pd.testing.assert_frame_equal(full, split)
+
+    assert list(full.columns[: len(BASE_COLUMNS)]) == list(BASE_COLUMNS)
+    assert full["env_steps"].tolist() == [50, 100, 150, 200]
+    assert full["eval/return_mean"].notna().all()
+    assert full["policy/loss_actor"].iloc[1:].notna().all()  # learning starts at step 100
+    model_based = algorithm not in ("sac", "ddpg")
+    assert ("model/rounds" in full.columns) == model_based
+    if model_based:
+        assert full["model/rounds"].tolist() == [0, 1, 1, 2]
+        assert full["model/holdout_one_step_mse"].iloc[-1] < full[
+            "model/holdout_zero_change_mse"
+        ].iloc[-1]
+    adapts = algorithm in ("cvae_mbpo", "ampo")
+    assert ("model/mmd_last" in full.columns) == adapts
+    if adapts:
+        assert full["model/mmd_last"].iloc[[1, 3]].notna().all()
+    # G = 1 in the smoke preset for every algorithm: one update per env step from step 100
+    assert full["policy/updates"].iloc[-1] == 110
+
+
+@pytest.mark.parametrize("algorithm", ALGORITHMS)
+def test_each_recipe_keeps_the_contracts(tmp_path, algorithm):
+    cfg = cfg_of(algorithm, tmp_path / "run")
+    env = make_env(cfg, 0, torch.device("cpu"))
+    recipe = make_recipe(cfg, env, torch.device("cpu"))
+    assert isinstance(recipe.updater, PolicyUpdater)
+    assert recipe.has_world_model == (algorithm not in ("sac", "ddpg"))
+    if recipe.has_world_model:
+        assert isinstance(recipe.model_trainer, ModelTrainer)
+        assert recipe.utd_ratio == cfg.task.utd_ratio and recipe.real_ratio == 0.05
+    else:
+        assert recipe.utd_ratio == cfg.task.model_free_utd_ratio and recipe.real_ratio == 1.0
+    assert (recipe.adapter is not None) == (algorithm in ("cvae_mbpo", "ampo"))
+    if recipe.adapter is not None:
+        assert isinstance(recipe.adapter, Adapter)
+    # DDPG explores with noise around its deterministic actor; SAC samples its own policy
+    assert (recipe.exploration_policy is recipe.policy) == (algorithm != "ddpg")
+    env.close()
+
+
+def test_the_loop_has_no_per_algorithm_code():
+    source = inspect.getsource(cvae_mbpo.train)
+    names = {*ALGORITHMS, "cvae", "ensemble", "mmd"}
+    literals = {
+        node.value
+        for node in ast.walk(ast.parse(source.lstrip()))
+        if isinstance(node, ast.Constant) and isinstance(node.value, str)
+    }
+    assert not literals & names, literals & names
+    assert len(Path(cvae_mbpo.__file__).read_text().splitlines()) <= 250
