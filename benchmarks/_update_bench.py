@@ -30,6 +30,13 @@ def common_args(description: str, default_out: str) -> argparse.Namespace:
     parser.add_argument(
         "--cells", type=int, nargs="+", default=[256, 256], help="hidden widths of every net"
     )
+    parser.add_argument(
+        "--clock",
+        choices=("wall", "cpu"),
+        default="wall",
+        help="wall: perf_counter; cpu: this process' CPU time (with --threads 1, far less "
+        "sensitive to other processes on a shared machine, but blind to idle waits)",
+    )
     args = parser.parse_args()
     if args.threads is not None:
         torch.set_num_threads(args.threads)
@@ -58,7 +65,7 @@ def random_batches(n: int, batch_size: int, obs_dim: int, act_dim: int) -> list[
 
 
 def with_params(module: nn.Module, params: TensorDict) -> nn.Module:
-    """A copy of ``module`` whose parameters are fresh clones of ``params`` (keys = module paths)."""
+    """A copy of ``module`` whose parameters are fresh clones of ``params`` (keys: module paths)."""
     module = copy.deepcopy(module)
     for key, value in params.items(True, True):
         owner = module.get_submodule(".".join(key[:-1]))
@@ -84,7 +91,7 @@ def add_compiled(
             fn(batches[i])
         variants[name] = fn
         compile_info[name] = {"ok": True, "compile_s": round(time.perf_counter() - start, 2)}
-    except Exception as err:  # report, don't hide: torch.compile may not work on every CPU
+    except Exception as err:  # noqa: BLE001 - report, don't hide: compile may fail on a CPU
         compile_info[name] = {
             "ok": False,
             "error": f"{type(err).__name__}: {err}",
@@ -108,13 +115,14 @@ def measure_and_report(
     for fn in variants.values():
         for i in range(args.warmup):
             fn(batches[i % len(batches)])
+    clock = time.process_time if args.clock == "cpu" else time.perf_counter
     rates: dict[str, list[float]] = {key: [] for key in variants}
     for _ in range(args.repeats):  # interleaved: every variant sees the same machine load
         for key, fn in variants.items():
-            start = time.perf_counter()
+            start = clock()
             for i in range(args.steps):
                 fn(batches[i % len(batches)])
-            rates[key].append(args.steps / (time.perf_counter() - start))
+            rates[key].append(args.steps / (clock() - start))
 
     refs = [ref for ref in references if ref in rates]
     medians = {key: statistics.median(r) for key, r in rates.items()}
@@ -132,7 +140,8 @@ def measure_and_report(
     }
     print(
         f"threads={torch.get_num_threads()} batch={args.batch_size} "
-        f"repeats={args.repeats}x{args.steps} updates; median (best) of the repeats"
+        f"repeats={args.repeats}x{args.steps} updates, {args.clock} clock; "
+        "median (best) of the repeats"
     )
     print(f"{'variant':<22} {'updates/s':>16}" + "".join(f" {'/' + ref:>24}" for ref in refs))
     for key, row in results.items():

@@ -108,7 +108,10 @@ class HandWrittenDDPG:
         for optim in (self.actor_optim, self.critic_optim):
             optim.step()
         with torch.no_grad():
-            for online, target in ((self.policy, self.target_policy), (self.critic, self.target_critic)):
+            for online, target in (
+                (self.policy, self.target_policy),
+                (self.critic, self.target_critic),
+            ):
                 for target_p, p in zip(target.parameters(), online.parameters()):
                     target_p.lerp_(p, self.tau)
         return {"loss_actor": loss_actor.detach(), "loss_value": loss_value.detach()}
@@ -177,9 +180,7 @@ def stock_loop(seed: int, cells: tuple[int, ...] = CELLS) -> Callable[[TensorDic
     return update
 
 
-def make_updater(
-    seed: int, compile: bool | dict, cells: tuple[int, ...] = CELLS
-) -> DDPGUpdater:
+def make_updater(seed: int, compile: bool | dict, cells: tuple[int, ...] = CELLS) -> DDPGUpdater:
     torch.manual_seed(seed)
     spec = Bounded(-1.0, 1.0, shape=(ACT,))
     return DDPGUpdater(

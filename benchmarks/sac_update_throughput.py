@@ -171,9 +171,7 @@ def hand_written_from(
         target_entropy=loss.target_entropy.item(),
         compile=compile,
     )
-    targets = [
-        with_params(template, loss.target_qvalue_network_params[i]).module for i in range(2)
-    ]
+    targets = [with_params(template, loss.target_qvalue_network_params[i]).module for i in range(2)]
     hand.targets = nn.ModuleList(targets).requires_grad_(False)
     return hand
 
@@ -209,9 +207,7 @@ def stock_loop(seed: int, cells: tuple[int, ...] = CELLS) -> Callable[[TensorDic
     return update
 
 
-def make_updater(
-    seed: int, compile: bool | dict, cells: tuple[int, ...] = CELLS
-) -> SACUpdater:
+def make_updater(seed: int, compile: bool | dict, cells: tuple[int, ...] = CELLS) -> SACUpdater:
     torch.manual_seed(seed)
     spec = Bounded(-1.0, 1.0, shape=(ACT,))
     return SACUpdater(

@@ -47,46 +47,41 @@ class AlgorithmConfig:
 
 
 @dataclass
-class CVAEModelConfig:
+class _ModelRoundConfig:
+    # What both world models' configs hold: the model-training round and its early stopping.
     name: str = MISSING
-    latent_dim: int | None = MISSING
-    encoder_cells: list[int] = MISSING
-    prior_cells: list[int] = MISSING
-    decoder_cells: list[int] = MISSING
     normalize_targets: bool = MISSING
     lr: float = MISSING
-    weight_decay: float = MISSING
     batch_size: int = MISSING
     holdout_ratio: float = MISSING
     max_holdout: int = MISSING
     max_epochs: int = MISSING
     patience: int = MISSING
     min_improvement: float = MISSING
+    bound_coeff: float = MISSING
+
+
+@dataclass
+class CVAEModelConfig(_ModelRoundConfig):
+    latent_dim: int | None = MISSING
+    encoder_cells: list[int] = MISSING
+    prior_cells: list[int] = MISSING
+    decoder_cells: list[int] = MISSING
+    weight_decay: float = MISSING
     early_stopping_metric: str = MISSING
     distill: bool = MISSING
     finetune_nll: bool = MISSING
     kl_coeff: float = MISSING
     num_samples: int = MISSING
-    bound_coeff: float = MISSING
 
 
 @dataclass
-class EnsembleModelConfig:
-    name: str = MISSING
+class EnsembleModelConfig(_ModelRoundConfig):
     num_members: int = MISSING
     num_elites: int = MISSING
     num_cells: list[int] = MISSING
     weight_decays: list[float] = MISSING
-    normalize_targets: bool = MISSING
     rollout_mode: str = MISSING
-    lr: float = MISSING
-    batch_size: int = MISSING
-    holdout_ratio: float = MISSING
-    max_holdout: int = MISSING
-    max_epochs: int = MISSING
-    patience: int = MISSING
-    min_improvement: float = MISSING
-    bound_coeff: float = MISSING
     bootstrap: bool = MISSING
 
 
@@ -105,24 +100,23 @@ class MMDConfig:
 
 
 @dataclass
-class SACConfig:
+class _PolicyConfig:
+    # What both policy learners' configs hold.
     name: str = MISSING
     num_cells: list[int] = MISSING
     lr: float = MISSING
     gamma: float = MISSING
     tau: float = MISSING
     batch_size: int = MISSING
+
+
+@dataclass
+class SACConfig(_PolicyConfig):
     alpha_init: float = MISSING
 
 
 @dataclass
-class DDPGConfig:
-    name: str = MISSING
-    num_cells: list[int] = MISSING
-    lr: float = MISSING
-    gamma: float = MISSING
-    tau: float = MISSING
-    batch_size: int = MISSING
+class DDPGConfig(_PolicyConfig):
     noise_sigma: float = MISSING
 
 

@@ -197,7 +197,7 @@ class TestEnsembleWorldModelErrors:
             EnsembleWorldModel(make_tiny_cvae(OBS, ACT), **SPECS)
 
     def test_spec_mismatch(self):
-        with pytest.raises(ValueError, match="do not match the ensemble"):
+        with pytest.raises(ValueError, match="do not match the GaussianEnsemble"):
             EnsembleWorldModel(
                 make_ensemble(),
                 observation_spec=Unbounded(shape=(OBS + 1,)),

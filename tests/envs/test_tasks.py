@@ -25,16 +25,13 @@ from torchrl_cvae.envs.tasks import (
 from torchrl_cvae.envs.termination import get_termination_fn
 
 CONFIG_DIR = Path(__file__).resolve().parents[2] / "configs"
+# Loop values only: the task's facts (env id, sizes, episode length, termination) live in TASKS.
 TASK_KEYS = {
     "name",
-    "env_id",
-    "observation_dim",
-    "action_dim",
-    "default_max_episode_steps",
     "max_episode_steps",
-    "termination_fn",
     "target_entropy",
     "utd_ratio",
+    "model_free_utd_ratio",
     "init_random_frames",
     "epoch_length",
     "model_train_freq",
@@ -93,13 +90,10 @@ def test_task_config(name):
     spec = get_task(name)
     task = _compose(f"+task={name}")["task"]
     assert set(task) == TASK_KEYS
-    assert task["name"] == name
-    assert task["env_id"] == spec.env_id
-    assert (task["observation_dim"], task["action_dim"]) == (spec.observation_dim, spec.action_dim)
-    assert task["default_max_episode_steps"] == spec.default_max_episode_steps
-    assert task["max_episode_steps"] == spec.default_max_episode_steps
-    assert task["termination_fn"] == spec.termination
+    assert task["name"] == name == spec.name
+    assert task["max_episode_steps"] is None  # Gymnasium's registered length, unless a preset
     assert task["target_entropy"] < 0
+    assert task["model_free_utd_ratio"] >= 1
     assert task["utd_ratio"] >= 1 and task["init_random_frames"] >= 1
     assert task["epoch_length"] >= 1 and task["model_train_freq"] >= 1
     epoch_start, epoch_end, length_start, length_end = task["rollout_schedule"]
@@ -127,7 +121,7 @@ def test_mbpo_published_values(name, expected):
 def test_presets(name):
     assert _compose(f"+task={name}", "+preset=paper")["task"]["max_episode_steps"] == 150
     standard = _compose(f"+task={name}", "+preset=standard")["task"]
-    assert standard["max_episode_steps"] == get_task(name).default_max_episode_steps
+    assert standard["max_episode_steps"] is None  # GymEnv then uses the registered length
     assert PAPER_MAX_EPISODE_STEPS == 150
 
 
@@ -146,7 +140,7 @@ def test_paper_horizon_truncates_not_terminates(name):
     if name == "hopper":
         # A zero-action hopper falls after ~140 steps; keep it alive to reach the limit.
         kwargs["terminate_when_unhealthy"] = False
-    env = GymEnv(task["env_id"], max_episode_steps=task["max_episode_steps"], **kwargs)
+    env = GymEnv(spec.env_id, max_episode_steps=task["max_episode_steps"], **kwargs)
     env.set_seed(0)
 
     def policy(td):

@@ -15,8 +15,8 @@ from torchrl_cvae.modules import (
     make_ddpg_exploration_policy,
     make_sac_actor,
     make_sac_qvalue,
+    sac_networks,
 )
-from torchrl_cvae.modules import sac_networks
 
 
 def _obs(batch, dim=5):

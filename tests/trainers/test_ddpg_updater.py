@@ -95,7 +95,10 @@ class TestDDPGUpdater:
         updater.update(make_batch())
         after = trained(updater)
         targets = [k for k in before if k.startswith("target_")]
-        assert {k.split(".")[0] for k in targets} == {"target_actor_network", "target_value_network"}
+        assert {k.split(".")[0] for k in targets} == {
+            "target_actor_network",
+            "target_value_network",
+        }
         for key in targets:
             online = after[key.removeprefix("target_")]
             expected = before[key] + 0.1 * (online - before[key])
@@ -110,11 +113,21 @@ class TestDDPGUpdater:
         batch = make_batch(4, terminated=terminated, truncated=truncated)
         with torch.no_grad():  # by hand, from the pre-update parameters
             next_obs = batch["next", "observation"]
-            next_action = torch.tanh(mlp(loss.target_actor_network_params, ("module", "0", "module"), next_obs))
-            next_q = mlp(loss.target_value_network_params, ("module",), torch.cat([next_obs, next_action], -1))
+            next_action = torch.tanh(
+                mlp(loss.target_actor_network_params, ("module", "0", "module"), next_obs)
+            )
+            next_q = mlp(
+                loss.target_value_network_params,
+                ("module",),
+                torch.cat([next_obs, next_action], -1),
+            )
             reward = batch["next", "reward"]
             target = (reward + gamma * (~terminated).float() * next_q).squeeze(-1)
-            q = mlp(loss.value_network_params, ("module",), torch.cat([batch["observation"], batch["action"]], -1))
+            q = mlp(
+                loss.value_network_params,
+                ("module",),
+                torch.cat([batch["observation"], batch["action"]], -1),
+            )
             expected_td_error = (q.squeeze(-1) - target) ** 2
         assert not torch.allclose(target[1], reward[1, 0])  # the truncated row bootstraps
         torch.testing.assert_close(target[[0, 3]], reward[[0, 3], 0])  # terminated rows do not
@@ -144,7 +157,9 @@ class TestDDPGUpdater:
         )
         for params, prefix, net in pairs:
             for j in (0, 2, 4):
-                torch.testing.assert_close(params[(*prefix, str(j), "weight")].detach(), net[j].weight.detach())
+                torch.testing.assert_close(
+                    params[(*prefix, str(j), "weight")].detach(), net[j].weight.detach()
+                )
 
     def test_defaults_follow_the_retuned_ddpg(self):
         updater = make_updater()

@@ -26,8 +26,12 @@ def make_updater(algorithm: str, seed: int = 0, **kwargs) -> GuardedUpdater:
     spec = Bounded(-1.0, 1.0, shape=(ACT,))
     qvalue = make_sac_qvalue(OBS, ACT, num_cells=(16, 16))
     if algorithm == "sac":
-        return SACUpdater(make_sac_actor(OBS, spec, num_cells=(16, 16)), qvalue, action_spec=spec, **kwargs)
-    return DDPGUpdater(make_ddpg_actor(OBS, spec, num_cells=(16, 16)), qvalue, action_spec=spec, **kwargs)
+        return SACUpdater(
+            make_sac_actor(OBS, spec, num_cells=(16, 16)), qvalue, action_spec=spec, **kwargs
+        )
+    return DDPGUpdater(
+        make_ddpg_actor(OBS, spec, num_cells=(16, 16)), qvalue, action_spec=spec, **kwargs
+    )
 
 
 def make_batch(n: int = 8, seed: int = 1) -> TensorDict:
@@ -54,8 +58,8 @@ def snapshot(updater: GuardedUpdater) -> dict[str, torch.Tensor]:
 
 def assert_same(a: dict, b: dict) -> None:
     assert a.keys() == b.keys()
-    for key in a:
-        torch.testing.assert_close(a[key], b[key], rtol=0, atol=0, msg=key)
+    for key, value in a.items():
+        torch.testing.assert_close(value, b[key], rtol=0, atol=0, msg=key)
 
 
 @pytest.mark.parametrize("algorithm", ALGORITHMS)
@@ -87,6 +91,12 @@ class TestGuard:
         assert all(torch.isfinite(v) for k, v in metrics.items() if k.startswith("loss"))
         assert_same(before, snapshot(updater))
         assert updater.consecutive_skips == 1
+
+    def test_returns_its_metric_keys_and_skipped(self, algorithm):
+        updater = make_updater(algorithm)
+        metrics = updater.update(make_batch())
+        assert set(metrics.keys()) == {*updater.metric_keys, "skipped"}
+        assert all(v.shape == () and torch.isfinite(v) for v in metrics.values())
 
     def test_rejects_a_tau_outside_0_1(self, algorithm):
         with pytest.raises(ValueError, match="tau"):
@@ -132,7 +142,10 @@ class TestStateAndDeterminism:
 @pytest.mark.parametrize("algorithm", ALGORITHMS)
 class TestCompile:
     def test_compiled_update_matches_eager(self, algorithm):
-        eager, compiled = make_updater(algorithm), make_updater(algorithm, compile={"backend": "eager"})
+        eager, compiled = (
+            make_updater(algorithm),
+            make_updater(algorithm, compile={"backend": "eager"}),
+        )
         for i in range(2):
             torch.manual_seed(i)
             a = eager.update(make_batch(seed=i))
@@ -156,7 +169,9 @@ class TestCompile:
         a = eager.update(make_batch())
         torch.manual_seed(0)
         name = algorithm.upper()
-        with pytest.warns(RuntimeWarning, match=f"{name} loss failed.*no C\\+\\+ compiler here.*run eagerly"):
+        with pytest.warns(
+            RuntimeWarning, match=f"{name} loss failed.*no C\\+\\+ compiler here.*run eagerly"
+        ):
             b = compiled.update(make_batch())
         torch.testing.assert_close(a, b)
         assert not compiled.compiled
@@ -201,8 +216,8 @@ def test_trainers_import_and_update_without_inductor_internals():
             next=TensorDict(observation=torch.randn(4, 3), reward=torch.randn(4, 1),
                             done=flags, terminated=flags, batch_size=[4]), batch_size=[4])
         for cls, make_actor in ((SACUpdater, make_sac_actor), (DDPGUpdater, make_ddpg_actor)):
-            updater = cls(make_actor(3, spec, num_cells=(8,)), make_sac_qvalue(3, 1, num_cells=(8,)),
-                          action_spec=spec)
+            actor = make_actor(3, spec, num_cells=(8,))
+            updater = cls(actor, make_sac_qvalue(3, 1, num_cells=(8,)), action_spec=spec)
             assert int(updater.update(batch.clone())["skipped"]) == 0
         new = sorted(m for m in sys.modules if m.startswith("torch._inductor") and m not in before)
         assert not new, new
@@ -210,7 +225,7 @@ def test_trainers_import_and_update_without_inductor_internals():
         """
     )
     result = subprocess.run(
-        [sys.executable, "-c", code], capture_output=True, text=True, timeout=300
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=300, check=False
     )
     assert result.returncode == 0, result.stderr[-3000:]
     assert result.stdout.strip().endswith("ok")

@@ -5,7 +5,6 @@ test_guarded_update.py."""
 
 from __future__ import annotations
 
-import copy
 import importlib.util
 import math
 import pathlib
@@ -21,11 +20,11 @@ from torchrl.objectives import SACLoss, SoftUpdate, ValueEstimators
 
 from torchrl_cvae.modules import make_sac_actor, make_sac_qvalue
 from torchrl_cvae.trainers import SACUpdater
-from torchrl_cvae.trainers.sac_updater import FusedCriticSACLoss
 from torchrl_cvae.trainers.compile_options import (
     SaveActivationsPartitioner,
     inductor_compile_kwargs,
 )
+from torchrl_cvae.trainers.sac_updater import FusedCriticSACLoss
 
 OBS, ACT = 4, 2
 BENCHMARK = pathlib.Path(__file__).parents[2] / "benchmarks" / "sac_update_throughput.py"
@@ -79,8 +78,8 @@ def snapshot(updater: SACUpdater) -> dict[str, torch.Tensor]:
 
 def assert_same(a: dict, b: dict) -> None:
     assert a.keys() == b.keys()
-    for key in a:
-        torch.testing.assert_close(a[key], b[key], rtol=0, atol=0, msg=key)
+    for key, value in a.items():
+        torch.testing.assert_close(value, b[key], rtol=0, atol=0, msg=key)
 
 
 class TestSACUpdater:
@@ -273,7 +272,7 @@ class TestFusedCriticSACLoss:
         )
         stock.make_value_estimator(ValueEstimators.TD0, gamma=0.95)
         SoftUpdate(stock, tau=updater.tau)
-        stock.target_entropy
+        _ = stock.target_entropy  # materialise the lazy buffer, as SACUpdater does
         stock.load_state_dict(fused.state_dict())
         batch = make_batch(16, terminated=torch.rand(16, 1) < 0.3)
         outs, grads = [], []
@@ -282,7 +281,9 @@ class TestFusedCriticSACLoss:
             out = loss(batch.clone())
             (out["loss_actor"] + out["loss_qvalue"] + out["loss_alpha"]).backward()
             outs.append(out.detach())
-            grads.append({k: p.grad.clone() for k, p in loss.named_parameters() if p.grad is not None})
+            grads.append(
+                {k: p.grad.clone() for k, p in loss.named_parameters() if p.grad is not None}
+            )
             loss.zero_grad(set_to_none=True)
         torch.testing.assert_close(outs[0], outs[1])
         assert grads[0].keys() == grads[1].keys() and len(grads[0]) > 0

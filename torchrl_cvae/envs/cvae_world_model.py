@@ -3,11 +3,9 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
 
 import torch
-from torchrl.data import TensorSpec, Unbounded
-from torchrl.envs import EnvBase
+from torchrl.data import TensorSpec
 
 from torchrl_cvae.envs.learned_model_env import LearnedModelEnv, TerminationFn
 from torchrl_cvae.modules.cvae import CVAE
@@ -54,6 +52,7 @@ class CVAEWorldModel(LearnedModelEnv):
     """
 
     world_model: CVAE
+    model_class = CVAE
 
     def __init__(
         self,
@@ -67,24 +66,15 @@ class CVAEWorldModel(LearnedModelEnv):
         batch_size: Sequence[int] | torch.Size | None = None,
         validate_inputs: bool = True,
     ) -> None:
-        if not isinstance(cvae, CVAE):
-            raise TypeError(f"CVAEWorldModel expects a CVAE, got {type(cvae).__name__}.")
-        if observation_spec.shape[-1:] != (cvae.observation_dim,) or action_spec.shape[-1:] != (
-            cvae.action_dim,
-        ):
-            raise ValueError(
-                f"specs (observation {list(observation_spec.shape)}, action "
-                f"{list(action_spec.shape)}) do not match the CVAE "
-                f"(observation_dim={cvae.observation_dim}, action_dim={cvae.action_dim})."
-            )
         super().__init__(
             cvae,
             observation_spec=observation_spec,
             action_spec=action_spec,
             reward_spec=reward_spec,
             termination_fn=termination_fn,
-            observation_key=cvae.observation_key,
-            action_key=cvae.action_key,
+            # read from the model (checked to be a CVAE first, by the base class)
+            observation_key=getattr(cvae, "observation_key", "observation"),
+            action_key=getattr(cvae, "action_key", "action"),
             device=device,
             batch_size=batch_size,
             validate_inputs=validate_inputs,
@@ -94,38 +84,3 @@ class CVAEWorldModel(LearnedModelEnv):
     def cvae(self) -> CVAE:
         """The underlying :class:`~torchrl_cvae.modules.CVAE`."""
         return self.world_model
-
-    @classmethod
-    def from_env(
-        cls,
-        env: EnvBase,
-        *,
-        termination_fn: TerminationFn | None = None,
-        device: torch.device | str | None = None,
-        batch_size: Sequence[int] | torch.Size | None = None,
-        validate_inputs: bool = True,
-        **cvae_kwargs: Any,
-    ) -> CVAEWorldModel:
-        """Build a fresh CVAE sized for ``env`` (its ``"observation"`` and action specs) and wrap it.
-
-        ``cvae_kwargs`` go to :class:`~torchrl_cvae.modules.CVAE` (``latent_dim``, ``encoder_cells``,
-        ...). The model works in float32: give the real env ``DoubleToFloat()`` so that its
-        observations (the start states) are float32 too.
-        """
-        obs_spec = env.observation_spec_unbatched["observation"]
-        act_spec = env.action_spec_unbatched
-        if len(obs_spec.shape) != 1 or len(act_spec.shape) != 1:
-            raise ValueError(
-                f"from_env needs flat observation and action specs, got {list(obs_spec.shape)} and "
-                f"{list(act_spec.shape)}."
-            )
-        cvae = CVAE(obs_spec.shape[-1], act_spec.shape[-1], **cvae_kwargs)
-        return cls(
-            cvae,
-            observation_spec=Unbounded(shape=obs_spec.shape, dtype=torch.float32),
-            action_spec=act_spec,
-            termination_fn=termination_fn,
-            device=device,
-            batch_size=batch_size,
-            validate_inputs=validate_inputs,
-        )

@@ -3,11 +3,9 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
 
 import torch
-from torchrl.data import TensorSpec, Unbounded
-from torchrl.envs import EnvBase
+from torchrl.data import TensorSpec
 
 from torchrl_cvae.envs.learned_model_env import LearnedModelEnv, TerminationFn
 from torchrl_cvae.modules.ensemble import GaussianEnsemble
@@ -56,6 +54,7 @@ class EnsembleWorldModel(LearnedModelEnv):
     """
 
     world_model: GaussianEnsemble
+    model_class = GaussianEnsemble
 
     def __init__(
         self,
@@ -69,26 +68,15 @@ class EnsembleWorldModel(LearnedModelEnv):
         batch_size: Sequence[int] | torch.Size | None = None,
         validate_inputs: bool = True,
     ) -> None:
-        if not isinstance(ensemble, GaussianEnsemble):
-            raise TypeError(
-                f"EnsembleWorldModel expects a GaussianEnsemble, got {type(ensemble).__name__}."
-            )
-        if observation_spec.shape[-1:] != (ensemble.observation_dim,) or action_spec.shape[-1:] != (
-            ensemble.action_dim,
-        ):
-            raise ValueError(
-                f"specs (observation {list(observation_spec.shape)}, action "
-                f"{list(action_spec.shape)}) do not match the ensemble "
-                f"(observation_dim={ensemble.observation_dim}, action_dim={ensemble.action_dim})."
-            )
         super().__init__(
             ensemble,
             observation_spec=observation_spec,
             action_spec=action_spec,
             reward_spec=reward_spec,
             termination_fn=termination_fn,
-            observation_key=ensemble.observation_key,
-            action_key=ensemble.action_key,
+            # read from the model (checked to be a GaussianEnsemble first, by the base class)
+            observation_key=getattr(ensemble, "observation_key", "observation"),
+            action_key=getattr(ensemble, "action_key", "action"),
             device=device,
             batch_size=batch_size,
             validate_inputs=validate_inputs,
@@ -98,38 +86,3 @@ class EnsembleWorldModel(LearnedModelEnv):
     def ensemble(self) -> GaussianEnsemble:
         """The underlying :class:`~torchrl_cvae.modules.GaussianEnsemble`."""
         return self.world_model
-
-    @classmethod
-    def from_env(
-        cls,
-        env: EnvBase,
-        *,
-        termination_fn: TerminationFn | None = None,
-        device: torch.device | str | None = None,
-        batch_size: Sequence[int] | torch.Size | None = None,
-        validate_inputs: bool = True,
-        **ensemble_kwargs: Any,
-    ) -> EnsembleWorldModel:
-        """Build a fresh ensemble sized for ``env`` (``"observation"`` and action specs), wrap it.
-
-        ``ensemble_kwargs`` go to :class:`~torchrl_cvae.modules.GaussianEnsemble` (``num_members``,
-        ``num_elites``, ``num_cells``, ...). The model works in float32: give the real env
-        ``DoubleToFloat()`` so that its observations (the start states) are float32 too.
-        """
-        obs_spec = env.observation_spec_unbatched["observation"]
-        act_spec = env.action_spec_unbatched
-        if len(obs_spec.shape) != 1 or len(act_spec.shape) != 1:
-            raise ValueError(
-                f"from_env needs flat observation and action specs, got {list(obs_spec.shape)} and "
-                f"{list(act_spec.shape)}."
-            )
-        ensemble = GaussianEnsemble(obs_spec.shape[-1], act_spec.shape[-1], **ensemble_kwargs)
-        return cls(
-            ensemble,
-            observation_spec=Unbounded(shape=obs_spec.shape, dtype=torch.float32),
-            action_spec=act_spec,
-            termination_fn=termination_fn,
-            device=device,
-            batch_size=batch_size,
-            validate_inputs=validate_inputs,
-        )

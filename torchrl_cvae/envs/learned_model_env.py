@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import torch
 from tensordict import TensorDict, TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 from torchrl.data import Categorical, Composite, TensorSpec, Unbounded
+from torchrl.envs import EnvBase
 from torchrl.envs.model_based import ModelBasedEnvBase
 
 from torchrl_cvae._keys import PREDICTED_OBSERVATION, PREDICTED_REWARD
@@ -75,6 +77,9 @@ class LearnedModelEnv(ModelBasedEnvBase):
         True
     """
 
+    #: The world-model class a subclass wraps: checked by ``__init__``, built by :meth:`from_env`.
+    model_class: type | None = None
+
     def __init__(
         self,
         world_model: TensorDictModuleBase,
@@ -89,9 +94,24 @@ class LearnedModelEnv(ModelBasedEnvBase):
         batch_size: Sequence[int] | torch.Size | None = None,
         validate_inputs: bool = True,
     ) -> None:
+        name = type(self).__name__
+        if self.model_class is not None and not isinstance(world_model, self.model_class):
+            raise TypeError(
+                f"{name} expects a {self.model_class.__name__}, got {type(world_model).__name__}."
+            )
         if not hasattr(world_model, "step_module"):
             raise TypeError(
                 f"world_model must expose a `step_module` (got {type(world_model).__name__})."
+            )
+        dims = (getattr(world_model, "observation_dim", None), getattr(world_model, "action_dim", None))
+        if None not in dims and (observation_spec.shape[-1:], action_spec.shape[-1:]) != (
+            (dims[0],),
+            (dims[1],),
+        ):
+            raise ValueError(
+                f"specs (observation {list(observation_spec.shape)}, action "
+                f"{list(action_spec.shape)}) do not match the {type(world_model).__name__} "
+                f"(observation_dim={dims[0]}, action_dim={dims[1]})."
             )
         if device is None:
             param = next(iter(world_model.parameters()), None)
@@ -133,6 +153,45 @@ class LearnedModelEnv(ModelBasedEnvBase):
         self.action_dim = action_spec.shape[-1]
         self._obs_dtype = obs_spec.dtype
         self._start_pool: torch.Tensor | None = None
+
+    @classmethod
+    def from_env(
+        cls,
+        env: EnvBase,
+        *,
+        termination_fn: TerminationFn | None = None,
+        device: torch.device | str | None = None,
+        batch_size: Sequence[int] | torch.Size | None = None,
+        validate_inputs: bool = True,
+        **model_kwargs: Any,
+    ) -> LearnedModelEnv:
+        """Build a fresh :attr:`model_class` sized for ``env`` (its ``"observation"`` and action
+        specs) and wrap it.
+
+        ``model_kwargs`` go to the model (:class:`~torchrl_cvae.modules.CVAE`: ``latent_dim``,
+        ``encoder_cells``, ...; :class:`~torchrl_cvae.modules.GaussianEnsemble`: ``num_members``,
+        ``num_cells``, ...). The model works in float32: give the real env ``DoubleToFloat()`` so
+        that its observations (the start states) are float32 too.
+        """
+        if cls.model_class is None:
+            raise TypeError(f"{cls.__name__} has no model_class to build; construct it directly.")
+        obs_spec = env.observation_spec_unbatched["observation"]
+        act_spec = env.action_spec_unbatched
+        if len(obs_spec.shape) != 1 or len(act_spec.shape) != 1:
+            raise ValueError(
+                f"from_env needs flat observation and action specs, got {list(obs_spec.shape)} and "
+                f"{list(act_spec.shape)}."
+            )
+        model = cls.model_class(obs_spec.shape[-1], act_spec.shape[-1], **model_kwargs)
+        return cls(
+            model,
+            observation_spec=Unbounded(shape=obs_spec.shape, dtype=torch.float32),
+            action_spec=act_spec,
+            termination_fn=termination_fn,
+            device=device,
+            batch_size=batch_size,
+            validate_inputs=validate_inputs,
+        )
 
     def rollout(self, max_steps: int, *args, tensordict: TensorDictBase | None = None, **kwargs):
         """:meth:`EnvBase.rollout`, accepting start states that carry dimension names.

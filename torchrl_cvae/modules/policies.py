@@ -272,6 +272,7 @@ def make_ddpg_exploration_policy(
         sigma_init=float(sigma),
         sigma_end=float(sigma if sigma_end is None else sigma_end),
         annealing_num_steps=annealing_num_steps,
+        device=low.device,  # its buffers (sigma, mean, std) next to the actions
     )
     # AdditiveGaussianModule draws sigma * N(mean, std); its std buffer (a scalar 1.0 by default)
     # becomes the per-dimension action scale, so sigma is relative to each dimension's range

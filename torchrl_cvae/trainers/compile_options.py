@@ -20,7 +20,8 @@ from __future__ import annotations
 import functools
 from typing import Any
 
-__all__ = ["SaveActivationsPartitioner", "inductor_compile_kwargs"]
+# SaveActivationsPartitioner is built on first access, by __getattr__ below
+__all__ = ["SaveActivationsPartitioner", "inductor_compile_kwargs"]  # noqa: F822
 
 
 @functools.cache
@@ -37,7 +38,7 @@ def _partitioner_class() -> type:
     from torch._inductor.custom_graph_pass import CustomPartitionerFn, get_hash_for_files
 
     class SaveActivationsPartitioner(CustomPartitionerFn):
-        """AOTAutograd partitioner that saves forward activations for the backward (no bool masks)."""
+        """AOTAutograd partitioner that saves forward activations for the backward (no masks)."""
 
         def __call__(
             self, gm: torch.fx.GraphModule, joint_inputs: Sequence[object], **kwargs: Any
@@ -48,7 +49,7 @@ def _partitioner_class() -> type:
             return default_partition(gm, joint_inputs, **kwargs)
 
         def uuid(self) -> bytes:
-            # Part of inductor's FX-graph cache key: a change to this file invalidates cached graphs.
+            # Part of inductor's FX-graph cache key: a change to this file invalidates the cache.
             return get_hash_for_files((__file__,))
 
     # pickle (inductor may ship its config to compile workers) finds it through __getattr__ below

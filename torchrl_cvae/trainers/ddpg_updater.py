@@ -51,7 +51,8 @@ class DDPGUpdater(GuardedUpdater):
         gamma: discount. Default: ``0.99``.
         tau: Polyak coefficient of both target updates. Default: ``0.005``.
         actor_lr, critic_lr: Adam learning rates. Default: ``3e-4`` each.
-        loss_function: critic regression loss, ``"l2"``, ``"l1"`` or ``"smooth_l1"``. Default: ``"l2"``.
+        loss_function: critic regression loss, ``"l2"``, ``"l1"`` or ``"smooth_l1"``.
+            Default: ``"l2"``.
         compile: ``False``, ``True`` (inductor) or a dict of :func:`torch.compile` kwargs; see
             :class:`~torchrl_cvae.trainers.guarded_update.GuardedUpdater`. Default: ``False``.
 
@@ -77,7 +78,14 @@ class DDPGUpdater(GuardedUpdater):
 
     algorithm = "DDPG"
     loss_keys = ("loss_actor", "loss_value")
-    metric_keys = ("loss_actor", "loss_value", "pred_value_max", "target_value_max")
+    metric_keys = (
+        "loss_actor",
+        "loss_value",
+        "pred_value_max",
+        "pred_value_mean",
+        "target_value_max",
+        "target_value_mean",
+    )
 
     def __init__(
         self,
@@ -139,8 +147,8 @@ class DDPGUpdater(GuardedUpdater):
         )
 
     def _metrics(self, out: TensorDictBase) -> TensorDictBase:
-        metrics = super()._metrics(out)
         # DDPGLoss returns per-sample Q predictions and targets; their means are what one logs
+        metrics = out.select("loss_actor", "loss_value", "pred_value_max", "target_value_max")
         metrics.set("pred_value_mean", out["pred_value"].mean())
         metrics.set("target_value_mean", out["target_value"].mean())
         return metrics

@@ -73,11 +73,12 @@ class GuardedUpdater:
         ...                       make_sac_qvalue(3, 1, num_cells=(8,)), action_spec=spec)
         >>> isinstance(updater, GuardedUpdater)
         True
-        >>> flags = torch.zeros(4, 1, dtype=torch.bool)
+        >>> flags, nan = torch.zeros(4, 1, dtype=torch.bool), torch.full((4, 1), float("nan"))
         >>> batch = TensorDict(observation=torch.randn(4, 3), action=torch.rand(4, 1),
-        ...     next=TensorDict(observation=torch.randn(4, 3), reward=torch.full((4, 1), float("nan")),
+        ...     next=TensorDict(observation=torch.randn(4, 3), reward=nan,
         ...                     done=flags, terminated=flags, batch_size=[4]), batch_size=[4])
-        >>> int(updater.update(batch)["skipped"]), updater.skipped_updates, updater.consecutive_skips
+        >>> metrics = updater.update(batch)  # a NaN reward: no step, counted
+        >>> int(metrics["skipped"]), updater.skipped_updates, updater.consecutive_skips
         (1, 1, 1)
     """
 
@@ -85,7 +86,7 @@ class GuardedUpdater:
     algorithm: ClassVar[str] = "RL"
     #: Loss-module outputs summed into the total loss.
     loss_keys: ClassVar[tuple[str, ...]] = ()
-    #: Loss-module outputs returned by :meth:`update` (besides ``skipped``).
+    #: The metrics :meth:`update` returns (besides ``skipped``); by default loss-module outputs.
     metric_keys: ClassVar[tuple[str, ...]] = ()
 
     def __init__(
@@ -165,7 +166,8 @@ class GuardedUpdater:
         return result
 
     def _metrics(self, out: TensorDictBase) -> TensorDictBase:
-        """The returned metrics (detached scalars) from the loss output; subclasses may add some."""
+        """The :attr:`metric_keys` (detached scalars) from the loss output; subclasses that derive
+        some must list them in :attr:`metric_keys` too."""
         return out.select(*self.metric_keys)
 
     def update(self, batch: TensorDictBase) -> TensorDictBase:

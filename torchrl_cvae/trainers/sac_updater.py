@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any, Literal
 
 import torch
@@ -52,10 +53,11 @@ class FusedCriticSACLoss(SACLoss):
     critic the same numbers come from one ``addmm`` for the first layer of all critics at once
     (the input is shared), then one ``baddbmm`` per layer: :meth:`_fused_critics`.
 
-    This class overrides ``_vmap_qnetworkN0`` with a read-only *property* (a data descriptor):
-    it returns :meth:`_fused_critics` whenever the critic is a plain MLP. Whatever assigns the
-    attribute, ``SACLoss._make_vmap`` from :meth:`set_vmap_randomness` included, only replaces the
-    vmap fallback used for other architectures, so the fast path cannot be silently undone.
+    This class overrides ``_vmap_qnetworkN0`` with a *property* (a data descriptor, so it takes
+    precedence over instance attributes): its getter returns :meth:`_fused_critics` whenever the
+    critic is a plain MLP, and its setter only stores the vmap fallback used for other
+    architectures. Whatever assigns the attribute, ``SACLoss._make_vmap`` from
+    :meth:`set_vmap_randomness` included, cannot silently undo the fast path.
     Losses, parameters, targets and state-dict keys are those of ``SACLoss``
     (Haarnoja et al. 2018, "Soft Actor-Critic Algorithms and Applications", arXiv:1812.05905).
 
@@ -82,13 +84,13 @@ class FusedCriticSACLoss(SACLoss):
         return self._fused_plan is not None
 
     @property
-    def _vmap_qnetworkN0(self):  # noqa: N802 - SACLoss' name
+    def _vmap_qnetworkN0(self) -> Callable[[TensorDictBase, TensorDictBase], TensorDictBase]:
         if self._fused_plan is not None:
             return self._fused_critics
         return self.__dict__["_vmap_qnetworkN0_fallback"]
 
     @_vmap_qnetworkN0.setter
-    def _vmap_qnetworkN0(self, value) -> None:  # noqa: N802
+    def _vmap_qnetworkN0(self, value: Callable) -> None:
         self.__dict__["_vmap_qnetworkN0_fallback"] = value
 
     def _fused_critics(self, tensordict: TensorDictBase, params: TensorDictBase) -> TensorDictBase:
@@ -217,7 +219,7 @@ class SACUpdater(GuardedUpdater):
         # Registers the updater on the loss (no "No target network updater" warning); the
         # arithmetic of its step is GuardedUpdater's one foreach call on the same tensors.
         self.target_updater = SoftUpdate(loss, tau=tau)
-        loss.target_entropy  # materialise the lazy buffer: stable state_dict keys
+        _ = loss.target_entropy  # materialise the lazy buffer: stable state_dict keys
         optimizer = torch.optim.Adam(
             [
                 {"params": list(loss.actor_network_params.values(True, True)), "lr": actor_lr},
