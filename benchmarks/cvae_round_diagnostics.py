@@ -321,21 +321,26 @@ class StopReplay:
 
 
 def stop_epoch(curve: list[float], cap: int | None, patience: int, min_improvement: float) -> dict:
-    """Epochs run and best epoch of the rule on ``curve`` (curve[0] = the score before training)."""
+    """Epochs run and best epoch of the rule on ``curve`` (curve[0] = the score before training).
+
+    ``censored``: the curve ended (the fit was not run further) before the rule or ``cap`` stopped
+    it, so ``epochs`` is a lower bound."""
     replay = StopReplay(curve[0], patience, min_improvement)
     for epoch, score in enumerate(curve[1:], start=1):
         replay.step(epoch, score)
         if replay.stopped_at is not None or (cap is not None and epoch >= cap):
-            return dict(epochs=epoch, best_epoch=replay.best_epoch, best=replay.best, hit=False)
-    return dict(epochs=len(curve) - 1, best_epoch=replay.best_epoch, best=replay.best, hit=True)
+            return dict(epochs=epoch, best_epoch=replay.best_epoch, best=replay.best, censored=False)
+    return dict(
+        epochs=len(curve) - 1, best_epoch=replay.best_epoch, best=replay.best, censored=True
+    )
 
 
 # ------------------------------------------------------------------------------ instrumented round
 class Instrument:
     """Wraps the trainer module's ``fit_with_early_stopping`` / ``holdout_split`` for one ``train()``."""
 
-    def __init__(self, cvae: CVAE, safety_epochs: int) -> None:
-        self.cvae, self.safety_epochs = cvae, safety_epochs
+    def __init__(self, trainer: CVAEModelTrainer, safety_epochs: int) -> None:
+        self.trainer, self.cvae, self.safety_epochs = trainer, trainer.cvae, safety_epochs
         self.phases: dict[str, dict] = {}
         self.train = self.holdout = None
         self.snapshot: dict | None = None
@@ -356,22 +361,24 @@ class Instrument:
         self.train, self.holdout = self._split(*args, **kwargs)
         return self.train, self.holdout
 
-    def _diag(self, fn):
+    def _diag(self, fn, rec):
         t0 = time.perf_counter()
         out = fn()
-        self.diag_seconds += time.perf_counter() - t0
+        elapsed = time.perf_counter() - t0
+        self.diag_seconds += elapsed
+        rec["diag_seconds"] += elapsed
         return out
 
     def fit(self, module, optimizer, loss_fn, epoch_batches, score_fn, **kw) -> FitResult:
         phase = kw["desc"].split("/")[-1]
         cap, patience, min_imp = kw["max_epochs"], kw["patience"], kw["min_improvement"]
-        rec: dict[str, Any] = dict(scores=[], seconds=[], diag=[])
+        rec: dict[str, Any] = dict(scores=[], seconds=[], diag=[], diag_seconds=0.0)
         self.phases[phase] = rec
         start = time.perf_counter()
         if phase == "nll":  # what finetune_nll=False would leave, and where the remedies start
             self.snapshot = dict(
                 state=copy.deepcopy(self.cvae.state_dict()),
-                nll_optim=copy.deepcopy(optimizer.state_dict()),
+                trainer=copy.deepcopy(self.trainer.state_dict()),
                 rng=torch.get_rng_state(),
             )
         replay: StopReplay | None = None
@@ -385,7 +392,9 @@ class Instrument:
             rec["scores"].append(score)
             rec["seconds"].append(time.perf_counter() - start)
             if phase == "elbo":
-                rec["diag"].append(self._diag(lambda: epoch_diagnostics(self.cvae, self.holdout)))
+                rec["diag"].append(
+                    self._diag(lambda: epoch_diagnostics(self.cvae, self.holdout), rec)
+                )
             else:
                 rec["diag"].append(
                     self._diag(
@@ -393,7 +402,8 @@ class Instrument:
                             (k, v)
                             for k, v in epoch_diagnostics(self.cvae, self.holdout).items()
                             if k in ("kl", "prior_scale", "prior_path_mse", "prior_path_one_step_mse")
-                        )
+                        ),
+                        rec,
                     )
                 )
             if phase == "elbo":
@@ -412,7 +422,7 @@ class Instrument:
                     )
             return score
 
-        if phase == "elbo":
+        if phase == "elbo" and self.safety_epochs > cap:
             kw = dict(kw, max_epochs=self.safety_epochs)
         result = self._fit(module, optimizer, loss_fn, epoch_batches, wrapped_score, **kw)
         rec["epochs_run"] = result.epochs
@@ -452,67 +462,99 @@ def run_phase(cvae, optimizer, loss_fn, train, holdout, score, *, batch_size, pa
     )
 
 
-def remedies(
-    cvae: CVAE,
-    trainer: CVAEModelTrainer,
-    inst: Instrument,
-    adapt_steps: int,
-) -> dict[str, dict]:
-    """Each remedy from the pre-fine-tuning snapshot (or the fine-tuned model), then evaluated."""
-    train, holdout = inst.train, inst.holdout
-    finetuned_state = copy.deepcopy(cvae.state_dict())
-    cfg = dict(
+CHAINS = (
+    "default",
+    "no_finetune",
+    "finetune_with_kl",
+    "finetune_decoder_only",
+    "finetune_then_redistill",
+)
+
+
+class NLLWithPriorKL:
+    """Eq. 9 plus eq. 8's KL(sg[q] || p): the ``nll_loss`` of the ``finetune_with_kl`` chain.
+
+    Its ``loss_*`` terms are summed by the trainer's fit; ``mse`` (the score) and ``nll`` (for
+    ``evaluate``) are eq. 9's."""
+
+    def __init__(self, nll_loss, distill_loss) -> None:
+        self.nll_loss, self.distill_loss = nll_loss, distill_loss
+
+    def __call__(self, td: TensorDictBase) -> TensorDictBase:
+        out = self.nll_loss(td)
+        out.update(self.distill_loss(td))
+        return out
+
+
+def chain_trainer(name: str, cvae: CVAE) -> CVAEModelTrainer:
+    """The trainer of one chain: configs/model/cvae.yaml, plus the chain's change (no library edit)."""
+    trainer = CVAEModelTrainer(cvae, **dict(CVAE_CONFIG, finetune_nll=name != "no_finetune"))
+    if name == "finetune_with_kl":
+        trainer.nll_loss = NLLWithPriorKL(trainer.nll_loss, trainer.distill_loss)
+    elif name == "finetune_decoder_only":
+        trainer.nll_optim = torch.optim.Adam(cvae.decoder.parameters(), lr=CVAE_CONFIG["lr"])
+    return trainer
+
+
+def _loss_sum(loss_module):
+    return lambda batch: sum(v for k, v in loss_module(batch).items() if k.startswith("loss_"))
+
+
+def nll_phase(trainer: CVAEModelTrainer, train, holdout) -> dict:
+    """The trainer's NLL phase (its ``_fit`` with ``nll_loss`` / ``nll_optim`` / the MSE score)."""
+    return run_phase(
+        trainer.cvae,
+        trainer.nll_optim,
+        _loss_sum(trainer.nll_loss),
+        train,
+        holdout,
+        lambda chunk: trainer.nll_loss(chunk)["mse"],
         batch_size=CVAE_CONFIG["batch_size"],
         patience=CVAE_CONFIG["patience"],
         cap=CVAE_CONFIG["max_epochs"],
     )
-    mse = lambda chunk: trainer.nll_loss(chunk)["mse"]  # noqa: E731  (the trainer's NLL score)
-    out: dict[str, dict] = {}
 
-    # finetune_nll=False: the snapshot itself.
-    cvae.load_state_dict(inst.snapshot["state"])
-    out["no_finetune"] = dict(fit=None, **model_report(cvae, trainer, train, holdout, adapt_steps))
 
-    def from_snapshot(params):
-        cvae.load_state_dict(inst.snapshot["state"])
-        torch.set_rng_state(inst.snapshot["rng"])
-        return torch.optim.Adam(params, lr=CVAE_CONFIG["lr"])
-
-    # Eq. 9 + KL(sg[q] || p): the prior stays a distillation of the encoder while it serves eq. 9.
-    optim = from_snapshot([*cvae.prior.parameters(), *cvae.decoder.parameters()])
-    optim.load_state_dict(inst.snapshot["nll_optim"])
-
-    def nll_plus_kl(batch):
-        loss = sum(v for k, v in trainer.nll_loss(batch).items() if k.startswith("loss_"))
-        return loss + trainer.distill_loss(batch)["loss_prior_kl"]
-
-    fit = run_phase(cvae, optim, nll_plus_kl, train, holdout, mse, **cfg)
-    out["finetune_with_kl"] = dict(fit=fit, **model_report(cvae, trainer, train, holdout, adapt_steps))
-
-    # Eq. 9 on the decoder only: the distilled prior is kept.
-    optim = from_snapshot(list(cvae.decoder.parameters()))
-
-    def nll_only(batch):
-        return sum(v for k, v in trainer.nll_loss(batch).items() if k.startswith("loss_"))
-
-    fit = run_phase(cvae, optim, nll_only, train, holdout, mse, **cfg)
-    out["finetune_decoder_only"] = dict(fit=fit, **model_report(cvae, trainer, train, holdout, 0))
-
-    # Eq. 9 as the trainer runs it, then eq. 8 again (prior only; a fresh Adam).
-    cvae.load_state_dict(finetuned_state)
-    optim = torch.optim.Adam(cvae.prior.parameters(), lr=CVAE_CONFIG["lr"])
-    fit = run_phase(
-        cvae,
-        optim,
-        lambda b: trainer.distill_loss(b)["loss_prior_kl"],
+def redistill_phase(trainer: CVAEModelTrainer, train, holdout) -> dict:
+    """Eq. 8 once more after eq. 9, with the trainer's distillation Adam and score."""
+    return run_phase(
+        trainer.cvae,
+        trainer.distill_optim,
+        _loss_sum(trainer.distill_loss),
         train,
         holdout,
         lambda chunk: trainer.distill_loss(chunk)["prior_kl"],
-        **cfg,
+        batch_size=CVAE_CONFIG["batch_size"],
+        patience=CVAE_CONFIG["patience"],
+        cap=CVAE_CONFIG["max_epochs"],
     )
-    out["finetune_then_redistill"] = dict(fit=fit, **model_report(cvae, trainer, train, holdout, 0))
-    cvae.load_state_dict(finetuned_state)
-    return out
+
+
+def fork_chain(name: str, inst: Instrument, default_trainer: CVAEModelTrainer, after: dict):
+    """A chain's trainer after round 1, which it shares with ``default`` up to the NLL phase.
+
+    ``after`` holds the default chain's state at the end of round 1 (model, trainer, RNG). Returns
+    the trainer and the chain's own last phase of round 1 (``None`` for ``no_finetune``)."""
+    cvae = CVAE(OBS, ACT)
+    trainer = chain_trainer(name, cvae)
+    if name == "finetune_then_redistill":  # the default round, then eq. 8 again
+        source = after
+    else:
+        source = dict(state=inst.snapshot["state"], trainer=inst.snapshot["trainer"], rng=inst.snapshot["rng"])
+    cvae.load_state_dict(source["state"])
+    state = copy.deepcopy(source["trainer"])
+    for key in ("elbo_optim", "distill_optim", "nll_optim"):
+        if key == "nll_optim" and name == "finetune_decoder_only":
+            continue  # its own Adam over the decoder
+        getattr(trainer, key).load_state_dict(state[key])
+    trainer.rounds, trainer.nonfinite_steps = 1, state["nonfinite_steps"]
+    torch.set_rng_state(source["rng"])
+    phase = None
+    if name in ("finetune_with_kl", "finetune_decoder_only"):
+        phase = nll_phase(trainer, inst.train, inst.holdout)
+    elif name == "finetune_then_redistill":
+        phase = redistill_phase(trainer, inst.train, inst.holdout)
+    return trainer, phase
 
 
 # ------------------------------------------------------------------------------------- analysis
@@ -523,9 +565,7 @@ def summarise_elbo(rec: dict, patience: int, min_improvement: float, window: int
     stops = {
         f"cap_{c}": stop_epoch(scores, c, patience, min_improvement) for c in (*CAPS, None)
     }
-    stops["cap_None"]["hit_safety_cap"] = stops["cap_None"].pop("hit")
     for key in stops:
-        stops[key].pop("hit", None)
         epochs = stops[key]["epochs"]
         stops[key]["seconds"] = rec["seconds"][epochs]
         b = stops[key]["best_epoch"]
@@ -645,49 +685,172 @@ def ensemble_rounds(data: TensorDictBase, rounds: list[int], seed: int, safety: 
 
 
 # ----------------------------------------------------------------------------------------- main
-def run_seed(seed: int, rounds: list[int], safety: int, adapt_steps: int) -> dict:
+def round_row(
+    trainer: CVAEModelTrainer,
+    inst: Instrument | None,
+    metrics: dict | None,
+    extra: dict | None,
+    train: TensorDictBase,
+    holdout: TensorDictBase,
+    n: int,
+    adapt_steps: int,
+    seconds: float,
+) -> dict:
+    """Everything one chain's round reports (``inst`` / ``metrics``: its own ``train()`` call)."""
+    row: dict[str, Any] = dict(transitions=n, round_seconds=seconds)
+    if metrics is not None:
+        row["metrics"] = metrics
+    if inst is not None:
+        elbo = inst.phases["elbo"]
+        row["elbo"] = summarise_elbo(elbo, CVAE_CONFIG["patience"], CVAE_CONFIG["min_improvement"])
+        row["elbo_curve"] = subsample(elbo)
+        for phase in ("distill", "nll"):
+            if phase in inst.phases:
+                rec = inst.phases[phase]
+                row[phase] = dict(epochs=rec["epochs_run"], curve=subsample(rec, 1))
+    if extra is not None:
+        row["own_last_phase"] = extra
+    row["report"] = model_report(trainer.cvae, trainer, train, holdout, adapt_steps)
+    return row
+
+
+def capped_seconds(inst: Instrument, metrics: dict) -> float:
+    """``train()``'s seconds as the capped round, without the long fit and the diagnostics."""
+    elbo = inst.phases["elbo"]
+    cap = CVAE_CONFIG["max_epochs"]
+    scores_run = len(elbo["scores"]) - 1
+    extra = elbo["seconds_total"] - elbo["seconds"][min(cap, scores_run)] if scores_run > cap else 0.0
+    return metrics["seconds"] - extra - inst.diag_seconds
+
+
+def compact(row: dict, chain: str) -> dict:
+    """The numbers of the report's tables."""
+    rep, m = row["report"], row.get("metrics", {})
+    ev, lat = rep["evaluate"], rep["latent"]
+    out = dict(
+        chain=chain,
+        transitions=row["transitions"],
+        elbo_epochs=m.get("elbo_epochs"),
+        distill_epochs=m.get("distill_epochs"),
+        nll_epochs=m.get("nll_epochs"),
+        own_last_phase_epochs=row.get("own_last_phase", {}).get("epochs")
+        if row.get("own_last_phase")
+        else None,
+        round_seconds=row["round_seconds"],
+        distill_holdout_prior_kl=m.get("distill_holdout_prior_kl"),
+        holdout_prior_kl=ev["prior_kl"],
+        holdout_elbo=ev["elbo"],
+        one_step_mse=ev["one_step_mse"],
+        one_step_mse_z_sampled=rep["one_step_mse_z_sampled"],
+        zero_change_mse=ev["zero_change_mse"],
+        reward_mse=ev["reward_mse"],
+        env_nll=ev["env_nll"],
+        prior_scale_geomean=lat["prior_scale_geomean"],
+        encoder_scale_geomean=lat["encoder_scale_geomean"],
+        kl_mean_term=lat["kl_mean_term"],
+        kl_var_term=lat["kl_var_term"],
+        loc_gap_rms=lat["loc_gap_rms"],
+        prior_loc_spread=lat["prior_loc_spread"],
+        encoder_loc_spread=lat["encoder_loc_spread"],
+        mmd2_mean=rep["mmd"]["mmd2_mean"],
+        mmd2_sample=rep["mmd"]["mmd2_sample"],
+    )
+    if rep["adaptation"]:
+        out.update(
+            adapt_mmd_first=rep["adaptation"]["mmd_first"],
+            adapt_mmd_last=rep["adaptation"]["mmd_last"],
+            adapt_one_step_mse_after=rep["adaptation"]["one_step_mse_after"],
+        )
+    if "elbo" in row:
+        for key, stop in row["elbo"]["stops"].items():
+            out[f"elbo_epochs_{key}"] = stop["epochs"]
+            out[f"elbo_best_epoch_{key}"] = stop["best_epoch"]
+            out[f"elbo_seconds_{key}"] = stop["seconds"]
+        out["elbo_censored"] = {k: v["censored"] for k, v in row["elbo"]["stops"].items()}
+    return out
+
+
+def run_seed(
+    seed: int,
+    rounds: list[int],
+    chains: list[str],
+    long_chains: list[str],
+    safety: int,
+    adapt_steps: int,
+) -> dict:
     t0 = time.perf_counter()
     data = collect(max(rounds), seed)
     collect_s = time.perf_counter() - t0
     print(f"seed {seed}: {data.shape[0]} transitions in {collect_s:.0f} s", flush=True)
     torch.manual_seed(seed)
-    cvae = CVAE(OBS, ACT)
-    trainer = CVAEModelTrainer(cvae, **CVAE_CONFIG)
-    out_rounds = []
-    for n in rounds:
-        with Instrument(cvae, safety) as inst:
-            metrics = trainer.train(data[:n])
-        rng_after = torch.get_rng_state()
-        elbo, distill, nll = (inst.phases[p] for p in ("elbo", "distill", "nll"))
-        summary = summarise_elbo(elbo, CVAE_CONFIG["patience"], CVAE_CONFIG["min_improvement"])
-        extra = elbo["seconds_total"] - summary["stops"][f"cap_{CAPS[0]}"]["seconds"]
-        capped_seconds = metrics["seconds"] - extra - inst.diag_seconds
-        after = model_report(cvae, trainer, inst.train, inst.holdout, adapt_steps)
-        fixes = remedies(cvae, trainer, inst, adapt_steps)
-        torch.set_rng_state(rng_after)  # the next round continues the default chain
-        row = dict(
-            transitions=n,
-            metrics=metrics,
-            round_seconds_cap_100_without_diagnostics=capped_seconds,
-            elbo=summary,
-            elbo_curve=subsample(elbo),
-            distill=dict(epochs=metrics["distill_epochs"], curve=subsample(distill, 1)),
-            nll=dict(epochs=metrics["nll_epochs"], curve=subsample(nll, 1)),
-            finetuned=after,
-            remedies=fixes,
-        )
-        out_rounds.append(row)
-        s = summary["stops"]
+    trainers = {"default": chain_trainer("default", CVAE(OBS, ACT))}
+    rng: dict[str, torch.Tensor] = {}
+    rows: dict[str, list] = {c: [] for c in chains}
+
+    def log(chain, row):
+        c = compact(row, chain)
+        row["compact"] = c
+        rows[chain].append(row)
         print(
-            f"  round {n}: elbo {metrics['elbo_epochs']:.0f} (cap {CAPS[1]}: {s[f'cap_{CAPS[1]}']['epochs']}, "
-            f"none {s['cap_None']['epochs']}{'+' if s['cap_None']['hit_safety_cap'] else ''}), "
-            f"distill {metrics['distill_epochs']:.0f}, nll {metrics['nll_epochs']:.0f}; KL "
-            f"{metrics['distill_holdout_prior_kl']:.2f} -> {metrics['holdout_prior_kl']:.0f}; "
-            f"one-step {fixes['no_finetune']['evaluate']['one_step_mse']:.4f} -> "
-            f"{metrics['holdout_one_step_mse']:.4f}; {time.perf_counter() - t0:.0f} s",
+            f"  {chain:24s} {c['transitions']:>6}: elbo {c['elbo_epochs']} "
+            f"(cap {CAPS[1]}: {c.get(f'elbo_epochs_cap_{CAPS[1]}')}, none: "
+            f"{c.get('elbo_epochs_cap_None')}) distill {c['distill_epochs']} nll "
+            f"{c['nll_epochs']} own {c['own_last_phase_epochs']}; KL "
+            f"{c['distill_holdout_prior_kl']} -> {c['holdout_prior_kl']:.4g}; one-step "
+            f"{c['one_step_mse']:.5f}; {c['round_seconds']:.0f} s [{time.perf_counter() - t0:.0f} s]",
             flush=True,
         )
-    return dict(seed=seed, collect_seconds=collect_s, rounds=out_rounds)
+
+    for index, n in enumerate(rounds):
+        for chain in chains:
+            if index == 0 and chain != "default":
+                continue
+            trainer = trainers[chain]
+            if chain in rng:
+                torch.set_rng_state(rng[chain])
+            long = safety if (chain in long_chains or (index == 0 and chain == "default")) else 0
+            with Instrument(trainer, long) as inst:
+                metrics = trainer.train(data[:n])
+            seconds = capped_seconds(inst, metrics)
+            extra = None
+            if chain == "finetune_then_redistill":
+                extra = redistill_phase(trainer, inst.train, inst.holdout)
+                seconds += extra["seconds"]
+            rng[chain] = torch.get_rng_state()
+            log(chain, round_row(trainer, inst, metrics, extra, inst.train, inst.holdout, n, adapt_steps, seconds))
+            if index == 0:  # the other chains share round 1 up to the NLL phase
+                after = dict(
+                    state=copy.deepcopy(trainer.cvae.state_dict()),
+                    trainer=copy.deepcopy(trainer.state_dict()),
+                    rng=rng["default"],
+                )
+                nll_seconds = inst.phases["nll"]["seconds_total"] - inst.phases["nll"]["diag_seconds"]
+                for other in chains:
+                    if other == "default":
+                        continue
+                    trainers[other], phase = fork_chain(other, inst, trainer, after)
+                    rng[other] = torch.get_rng_state()
+                    shared = seconds - nll_seconds
+                    own = 0.0 if phase is None else phase["seconds"]
+                    if other == "finetune_then_redistill":
+                        shared = seconds  # the whole default round, then eq. 8 again
+                    shared_metrics = {
+                        k: metrics[k]
+                        for k in ("elbo_epochs", "elbo_holdout_best", "distill_epochs", "distill_holdout_prior_kl")
+                    }
+                    if other in ("finetune_then_redistill",):
+                        shared_metrics.update(nll_epochs=metrics["nll_epochs"])
+                    elif phase is not None:
+                        shared_metrics.update(nll_epochs=float(phase["epochs"]))
+                    else:
+                        shared_metrics.update(nll_epochs=None)
+                    row = round_row(
+                        trainers[other], None, shared_metrics, phase, inst.train, inst.holdout, n, adapt_steps, shared + own
+                    )
+                    row["shared_with_default"] = "round 1 up to the NLL phase" if other != "finetune_then_redistill" else "round 1"
+                    log(other, row)
+                torch.set_rng_state(rng["default"])
+    return dict(seed=seed, collect_seconds=collect_s, chains=rows)
 
 
 def main() -> None:
@@ -697,6 +860,13 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, nargs="+", default=[5000, 10000])
     parser.add_argument("--safety-epochs", type=int, default=300, help="the CVAE's 'no cap'")
     parser.add_argument("--adapt-steps", type=int, default=50)
+    parser.add_argument("--chains", nargs="+", default=list(CHAINS), choices=CHAINS)
+    parser.add_argument(
+        "--long-chains",
+        nargs="*",
+        default=["default", "no_finetune", "finetune_with_kl"],
+        help="chains whose ELBO phase also runs on to --safety-epochs (round 1: default only)",
+    )
     parser.add_argument("--ensemble-seeds", type=int, nargs="*", default=[0])
     parser.add_argument("--ensemble-rounds", type=int, nargs="+", default=[5000])
     parser.add_argument("--ensemble-safety-epochs", type=int, default=400)
@@ -705,6 +875,8 @@ def main() -> None:
     )
     parser.add_argument("--quick", action="store_true", help="tiny smoke run, its own output file")
     args = parser.parse_args()
+    if "default" not in args.chains:  # the other chains fork from it
+        args.chains = ["default", *args.chains]
     global CAPS
     torch.set_num_threads(1)
     if args.quick:
@@ -721,7 +893,12 @@ def main() -> None:
             report = json.load(f)
     start = time.perf_counter()
     for seed in args.seeds:
-        report["seeds"][str(seed)] = run_seed(seed, args.rounds, args.safety_epochs, args.adapt_steps)
+        result = run_seed(
+            seed, args.rounds, args.chains, args.long_chains, args.safety_epochs, args.adapt_steps
+        )
+        entry = report["seeds"].setdefault(str(seed), dict(seed=seed, chains={}))
+        entry["collect_seconds"] = result["collect_seconds"]
+        entry["chains"].update(result["chains"])
         write_json(report, out)  # after each part, so that a long run keeps what it has
     for seed in args.ensemble_seeds:
         data = collect(max(args.ensemble_rounds), seed)  # the same transitions as the CVAE's
@@ -735,6 +912,8 @@ def main() -> None:
             caps=CAPS,
             safety_epochs=args.safety_epochs,
             rounds=args.rounds,
+            chains=args.chains,
+            long_chains=args.long_chains,
             adapt_steps=args.adapt_steps,
             ensemble_rounds=args.ensemble_rounds,
             ensemble_safety_epochs=args.ensemble_safety_epochs,

@@ -5,6 +5,7 @@ test_guarded_update.py."""
 
 from __future__ import annotations
 
+import contextlib
 import importlib.util
 import math
 import pathlib
@@ -165,11 +166,15 @@ class TestSACUpdater:
             torch.testing.assert_close(target, hand.targets[i][0].weight, rtol=1e-5, atol=1e-6)
         assert math.isfinite(theirs["loss_actor"].item())
 
-    def test_inductor_update_uses_the_activation_saving_partitioner(self, monkeypatch):
+    def test_inductor_update_uses_the_activation_saving_partitioner(self, monkeypatch, request):
         # The partitioner is what makes the compiled update fast on CPU (no bool ReLU masks,
         # benchmarks/inductor_mask_store.py); caches off, so the graph is really partitioned.
-        monkeypatch.setattr(torch._inductor.config, "fx_graph_cache", False)
-        monkeypatch.setattr(torch._functorch.config, "enable_autograd_cache", False)
+        # config.patch, not monkeypatch.setattr: pytest's undo deletes a config entry it did not
+        # find in the module __dict__, which breaks every later compilation in the process
+        stack = contextlib.ExitStack()
+        request.addfinalizer(stack.close)
+        stack.enter_context(torch._inductor.config.patch(fx_graph_cache=False))
+        stack.enter_context(torch._functorch.config.patch(enable_autograd_cache=False))
         calls = []
         original = SaveActivationsPartitioner.__call__
 
