@@ -565,9 +565,10 @@ def summarise_elbo(rec: dict, patience: int, min_improvement: float, window: int
     stops = {
         f"cap_{c}": stop_epoch(scores, c, patience, min_improvement) for c in (*CAPS, None)
     }
+    diag_per_epoch = rec["diag_seconds"] / len(scores)  # the diagnostics' share of the seconds
     for key in stops:
         epochs = stops[key]["epochs"]
-        stops[key]["seconds"] = rec["seconds"][epochs]
+        stops[key]["seconds"] = rec["seconds"][epochs] - diag_per_epoch * (epochs + 1)
         b = stops[key]["best_epoch"]
         stops[key]["prior_path_mse_at_best"] = diag[b]["prior_path_mse"]
         stops[key]["prior_path_one_step_mse_at_best"] = diag[b]["prior_path_one_step_mse"]
@@ -587,29 +588,43 @@ def summarise_elbo(rec: dict, patience: int, min_improvement: float, window: int
     slope = sum((x - mx) * (y - my) for x, y in zip(xs, ys)) / sum((x - mx) ** 2 for x in xs)
     resid = [y - (my + slope * (x - mx)) for x, y in zip(xs, ys)]
     noise = (sum(r * r for r in resid) / (len(resid) - 2)) ** 0.5
-    # which dims carry the score at the cap, and its decrease from epoch 50 to the cap
+    # the rule on a trailing 5-epoch mean of the score: does it stop once the epoch-to-epoch
+    # noise is averaged out?
+    smooth = [sum(scores[max(0, i - 4) : i + 1]) / len(scores[max(0, i - 4) : i + 1]) for i in range(len(scores))]
+    smoothed_stops = {
+        f"cap_{c}": stop_epoch(smooth, c, patience, min_improvement) for c in (*CAPS, None)
+    }
+    # which dims carry the score at the end of the capped fit, and its decrease over its 2nd half
     at_cap = diag[end]["score_per_dim"]
-    at_half = diag[min(50, end)]["score_per_dim"]
+    half = max(1, end // 2)
+    at_half = diag[half]["score_per_dim"]
     t = len(TARGET_NAMES)
     drop = [a - b for a, b in zip(at_half, at_cap)]
     return dict(
         epochs_recorded=n,
         stops=stops,
         improvements_before_cap=[i for i in improvements if i["epoch"] <= end],
-        num_improvements_epochs_51_to_cap=sum(1 for i in improvements if 50 < i["epoch"] <= end),
+        num_improvements_second_half=sum(1 for i in improvements if half < i["epoch"] <= end),
+        smoothed_score_stops=smoothed_stops,
         trend_window=[lo, end],
         trend_relative_change_per_epoch=math.expm1(slope),
         epochs_per_1pct_by_trend=(0.01 / -math.expm1(slope)) if slope < 0 else None,
         noise_relative_std=noise,
-        score_share_at_cap={TARGET_NAMES[i]: at_cap[i] / sum(at_cap) for i in range(t)},
-        score_drop_share_50_to_cap={
+        capped_end_epoch=end,
+        score_share_at_capped_end={TARGET_NAMES[i]: at_cap[i] / sum(at_cap) for i in range(t)},
+        score_drop_window=[half, end],
+        score_relative_drop=(sum(at_half) - sum(at_cap)) / sum(at_half),
+        score_drop_share={
             TARGET_NAMES[i]: drop[i] / sum(drop) if sum(drop) else None for i in range(t)
+        },
+        score_per_dim_relative_drop={
+            TARGET_NAMES[i]: (at_half[i] - at_cap[i]) / at_half[i] for i in range(t)
         },
         score_per_dim_at={
             str(e): diag[e]["score_per_dim"] for e in sorted({1, 10, 25, 50, end, n}) if e <= n
         },
         # the score (z ~ encoder, CRN) against the same MSE with z = encoder mean / prior mean
-        score_vs_paths_at_cap=dict(
+        score_vs_paths_at_capped_end=dict(
             score=scores[end],
             posterior_mean_mse=diag[end]["posterior_mean_mse"],
             prior_path_mse=diag[end]["prior_path_mse"],
@@ -617,7 +632,7 @@ def summarise_elbo(rec: dict, patience: int, min_improvement: float, window: int
             posterior_scale=diag[end]["posterior_scale"],
             prior_scale=diag[end]["prior_scale"],
         ),
-        seconds_per_epoch=rec["seconds"][n] / n if n else None,
+        seconds_per_epoch=(rec["seconds"][n] - rec["diag_seconds"]) / n if n else None,
     )
 
 
@@ -638,6 +653,34 @@ def subsample(rec: dict, every: int = 5) -> dict:
 
 
 # ------------------------------------------------------------------------------------- ensemble
+def _vector_replay(curve: list[list[float]]):
+    # fit_with_early_stopping's vector rule: an epoch improves when any member improves by > 1 %
+    patience, min_imp = CVAE_CONFIG["patience"], CVAE_CONFIG["min_improvement"]
+    best, stale = list(curve[0]), 0
+    for epoch, current in enumerate(curve[1:], start=1):
+        improved = [(b - c) / max(abs(b), 1e-8) > min_imp for b, c in zip(best, current)]
+        if any(improved):
+            best = [c if i else b for b, c, i in zip(best, current, improved)]
+            stale = 0
+        else:
+            stale += 1
+        yield epoch, any(improved), stale >= patience
+
+
+def vector_stop(curve: list[list[float]], cap: int | None) -> tuple[int, int]:
+    """Epochs and last improving epoch of the ensemble's rule on ``curve``, with ``cap``."""
+    last = 0
+    for epoch, improved, stop in _vector_replay(curve):
+        last = epoch if improved else last
+        if stop or (cap is not None and epoch >= cap):
+            return epoch, last
+    return len(curve) - 1, last
+
+
+def vector_improvements(curve: list[list[float]]) -> list[int]:
+    return [epoch for epoch, improved, _ in _vector_replay(curve) if improved]
+
+
 def ensemble_rounds(data: TensorDictBase, rounds: list[int], seed: int, safety: int) -> list:
     torch.manual_seed(seed)
     ens = GaussianEnsemble(OBS, ACT)
@@ -645,12 +688,16 @@ def ensemble_rounds(data: TensorDictBase, rounds: list[int], seed: int, safety: 
     out = []
     for n in rounds:
         curve: list[list[float]] = []
+        seconds: list[float] = []
         orig = ensemble_trainer_module.fit_with_early_stopping
 
         def fit(module, optimizer, loss_fn, batches, score_fn, **kw):
+            start = time.perf_counter()
+
             def wrapped():
                 s = score_fn()
-                curve.append([round(float(v), 6) for v in s])
+                curve.append([float(v) for v in s])
+                seconds.append(time.perf_counter() - start)
                 return s
 
             return orig(module, optimizer, loss_fn, batches, wrapped, **kw)
@@ -661,19 +708,37 @@ def ensemble_rounds(data: TensorDictBase, rounds: list[int], seed: int, safety: 
         finally:
             ensemble_trainer_module.fit_with_early_stopping = orig
         means = [sum(c) / len(c) for c in curve]
+        stops = {}
+        for cap in (*CAPS, None):
+            epochs, best_epoch = vector_stop(curve, cap)
+            stops[f"cap_{cap}"] = dict(
+                epochs=epochs, last_improving_epoch=best_epoch, seconds=seconds[epochs]
+            )
+        # the members' improvements (> 1 %) in the 20 epochs before the first cap
+        improving = vector_improvements(curve)
+        w = min(20, CAPS[0])
         out.append(
             dict(
                 transitions=n,
                 epochs=metrics["nll_epochs"],
                 hit_safety_cap=metrics["nll_epochs"] >= safety,
-                would_stop_at_cap_100=min(metrics["nll_epochs"], 100),
+                stops=stops,
+                improving_epochs_before_cap=[e for e in improving if CAPS[0] - w < e <= CAPS[0]],
+                mean_score_relative_change_per_epoch_before_cap=(
+                    (means[CAPS[0]] / means[CAPS[0] - w]) ** (1 / w) - 1
+                    if len(means) > CAPS[0]
+                    else None
+                ),
+                seconds_per_epoch=seconds[-1] / (len(curve) - 1),
                 seconds=metrics["seconds"],
                 holdout_one_step_mse=metrics["holdout_one_step_mse"],
                 holdout_reward_mse=metrics["holdout_reward_mse"],
                 holdout_elite_mse=metrics["holdout_elite_mse"],
                 holdout_zero_change_mse=metrics["holdout_zero_change_mse"],
-                mean_member_score=[means[i] for i in sorted({*range(0, len(means), 5), len(means) - 1})],
-                member_scores_last=curve[-1],
+                mean_member_score_every_5=[
+                    means[i] for i in sorted({*range(0, len(means), 5), len(means) - 1})
+                ],
+                member_scores=curve,
             )
         )
         print(
@@ -762,10 +827,15 @@ def compact(row: dict, chain: str) -> dict:
             adapt_one_step_mse_after=rep["adaptation"]["one_step_mse_after"],
         )
     if "elbo" in row:
-        for key, stop in row["elbo"]["stops"].items():
+        stops = row["elbo"]["stops"]
+        for key, stop in stops.items():
             out[f"elbo_epochs_{key}"] = stop["epochs"]
             out[f"elbo_best_epoch_{key}"] = stop["best_epoch"]
             out[f"elbo_seconds_{key}"] = stop["seconds"]
+            # the round with this cap: the capped round's other phases, this ELBO phase
+            out[f"round_seconds_{key}"] = (
+                row["round_seconds"] - stops[f"cap_{CAPS[0]}"]["seconds"] + stop["seconds"]
+            )
         out["elbo_censored"] = {k: v["censored"] for k, v in row["elbo"]["stops"].items()}
     return out
 
@@ -791,10 +861,12 @@ def run_seed(
         c = compact(row, chain)
         row["compact"] = c
         rows[chain].append(row)
+        cen = c.get("elbo_censored", {})
+        mark = lambda key: ">=" if cen.get(key) else ""  # noqa: E731
         print(
             f"  {chain:24s} {c['transitions']:>6}: elbo {c['elbo_epochs']} "
-            f"(cap {CAPS[1]}: {c.get(f'elbo_epochs_cap_{CAPS[1]}')}, none: "
-            f"{c.get('elbo_epochs_cap_None')}) distill {c['distill_epochs']} nll "
+            f"(cap {CAPS[1]}: {mark(f'cap_{CAPS[1]}')}{c.get(f'elbo_epochs_cap_{CAPS[1]}')}, none: "
+            f"{mark('cap_None')}{c.get('elbo_epochs_cap_None')}) distill {c['distill_epochs']} nll "
             f"{c['nll_epochs']} own {c['own_last_phase_epochs']}; KL "
             f"{c['distill_holdout_prior_kl']} -> {c['holdout_prior_kl']:.4g}; one-step "
             f"{c['one_step_mse']:.5f}; {c['round_seconds']:.0f} s [{time.perf_counter() - t0:.0f} s]",

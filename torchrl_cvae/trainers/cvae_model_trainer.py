@@ -127,7 +127,8 @@ class CVAEModelTrainer:
         )
         self.distill_loss = PriorDistillationLoss(cvae)
         self.nll_loss = WorldModelNLLLoss(cvae, num_samples=num_samples, bound_coeff=bound_coeff)
-        adam = dict(lr=lr, weight_decay=weight_decay)
+        # fused: one kernel per step instead of several per parameter tensor (the CVAE has ~30)
+        adam = dict(lr=lr, weight_decay=weight_decay, fused=True)
         self.elbo_optim = torch.optim.Adam(cvae.parameters(), **adam)
         self.distill_optim = torch.optim.Adam(cvae.prior.parameters(), **adam)
         self.nll_optim = torch.optim.Adam(

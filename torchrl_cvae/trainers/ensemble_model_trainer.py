@@ -110,7 +110,7 @@ class EnsembleModelTrainer:
         self.loss = EnsembleNLLLoss(
             ensemble, bound_coeff=bound_coeff, weight_decay_coeff=weight_decay_coeff
         )
-        self.optim = torch.optim.Adam(ensemble.parameters(), lr=lr)
+        self.optim = torch.optim.Adam(ensemble.parameters(), lr=lr, fused=True)
         self.rounds = 0
         self.nonfinite_steps = 0  # optimiser steps skipped for a non-finite loss, all rounds
         #: ``[E, N_train]`` row indices of each member's resample in the latest round.

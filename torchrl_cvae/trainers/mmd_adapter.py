@@ -75,7 +75,7 @@ class MMDAdapter:
             adapted = [*world_model.prior.parameters()]
             if update == "prior_and_encoder":
                 adapted += [*world_model.encoder.parameters()]
-        self.optimizer = torch.optim.Adam(adapted, lr=lr, betas=betas)
+        self.optimizer = torch.optim.Adam(adapted, lr=lr, betas=betas, fused=True)
 
     def adapt(self, real: TensorDictBase, model: TensorDictBase, *, steps: int) -> dict[str, float]:
         """``steps`` Adam steps; ``real`` holds full transitions, ``model`` simulated (s, a).
