@@ -26,16 +26,25 @@ num_collectors: 1             # >1: multi-process collection (MultiSyncCollector
 eval_every: 250               # env steps between evaluations (a multiple of frames_per_batch)
 eval_episodes: 5              # complete deterministic episodes per evaluation
 checkpoint_every_epochs: 4    # also at the end; 0 = only at the end
-resume: false                 # continue the run found in run_dir
+resume: false                 # true: continue the run in run_dir; auto: resume it, skip it if it
+                              #   finished, start it if absent (for re-launched sweeps)
 run_dir: runs/${task.name}/${algorithm.name}/seed${seed}
 max_consecutive_nonfinite: 100  # non-finite policy updates in a row before the run stops
 max_nonfinite_env_steps: 100  # real transitions with NaN/inf (dropped, counted) before it stops
 progress: true                # tqdm progress bar (false for sweeps)
 compile: true                 # torch.compile the policy loss (inductor; eager if compilation fails)
+threads: null                 # torch threads; null: torch's default (all cores), but 1 per run
+                              #   in a multirun (-m), whose runs share the cores (progress off too)
 
 hydra:
   output_subdir: null         # the resolved config is saved as <run_dir>/config.yaml instead
   run:
     dir: .
+  sweep:                      # a multirun's own files (multirun.yaml, submitit's logs); each
+    dir: runs/sweeps/${now:%Y-%m-%d_%H-%M-%S}  # run writes to its run_dir as always
+    subdir: ${hydra.job.num}
+  callbacks:
+    sweep_status:             # a multirun ends with the table of its runs (non-zero if one failed)
+      _target_: sweep_status.SweepStatusCallback
   job:
     chdir: false

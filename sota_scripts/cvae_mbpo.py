@@ -6,6 +6,9 @@
                                                              #   ampo | sac | ddpg
     python sota_scripts/cvae_mbpo.py preset=smoke            # under a minute on 2 CPU cores
     python sota_scripts/cvae_mbpo.py resume=true             # continue the run in run_dir
+    python sota_scripts/cvae_mbpo.py -m seed=0,1,2 algorithm=cvae_mbpo,sac \
+        hydra/launcher=local resume=auto                     # a sweep, 2 runs at a time;
+                                                             #   re-launched, it skips what finished
 
 The loop is MBPO's (Janner et al. 2019, Algorithm 2), which the paper's Algorithm 1 follows: real
 steps into D_env; every ``model_train_freq`` steps a model round, branched rollouts into D_model
@@ -13,7 +16,8 @@ and (with an adapter) model adaptation; G policy updates per real step on mixed 
 algorithm without a world model skips the model block and learns on real data only.
 
 Each evaluation appends a row to <run_dir>/metrics.csv (columns: mbpo_utils.csv_columns); the
-resolved config is <run_dir>/config.yaml, the checkpoint <run_dir>/checkpoint.pt.
+resolved config is <run_dir>/config.yaml, the checkpoint <run_dir>/checkpoint.pt, and
+<run_dir>/status.json says whether the run is running, finished or failed (sweep_status.py reads it).
 """
 
 from __future__ import annotations
@@ -42,8 +46,11 @@ from mbpo_utils import (
     restore_run_state,
     run_state,
 )
+from hydra.core.hydra_config import HydraConfig
+from hydra.types import RunMode
 from omegaconf import DictConfig
-from run_dir import RunError, load_run_checkpoint, prepare_run_dir
+from run_dir import RunError, RunFiles, RunStatus, load_run_checkpoint, prepare_run_dir
+from sweep_status import write_job_file
 from tqdm.auto import tqdm
 
 from torchrl_cvae.data import (
@@ -56,15 +63,39 @@ from torchrl_cvae.data import (
 from torchrl_cvae.record import MetricsCSV
 from torchrl_cvae.utils import save_checkpoint
 
+# A launcher that runs each job in a new Python process (submitit: SLURM, or submitit_local)
+# unpickles it there, importing this folder's modules by name: put the folder on their path.
+_HERE = os.path.dirname(os.path.abspath(__file__))
+if _HERE not in os.environ.get("PYTHONPATH", "").split(os.pathsep):
+    os.environ["PYTHONPATH"] = os.pathsep.join(filter(None, [_HERE, os.environ.get("PYTHONPATH")]))
+
 # tensordict 0.14 reads a deprecated dynamo flag whenever torch.compile traces a module: noise only.
 warnings.filterwarnings("ignore", message=".*inline_inbuilt_nn_modules is deprecated")
 
 
 def train(cfg: DictConfig) -> str:
+    """Run (or resume, or with ``resume=auto`` skip a finished) ``cfg.run_dir``; returns it."""
+    start = prepare_run_dir(cfg)  # refuses before any work; writes config.yaml
+    if start.finished:
+        print(f"{cfg.run_dir}: finished at total_frames={cfg.total_frames} already; skipped")
+        return cfg.run_dir
+    if cfg.threads is not None:
+        torch.set_num_threads(cfg.threads)
+    status = RunStatus(start.files, cfg)
+    status.write("running")
+    try:
+        _train(cfg, start.files, start.resume, status)
+    except BaseException as err:  # a kill -9 leaves "running": sweep_status.py checks the pid
+        status.write("failed", error=f"{type(err).__name__}: {err}".splitlines()[0])
+        raise
+    status.write("finished")
+    return cfg.run_dir
+
+
+def _train(cfg: DictConfig, files: RunFiles, resume: bool, status: RunStatus) -> None:
     # ---------------------------------------------------------------------------- setup
     auto = "cuda" if torch.cuda.is_available() else "cpu"
     device = torch.device(auto if cfg.device == "auto" else cfg.device)
-    files = prepare_run_dir(cfg)  # refuses before any work; writes config.yaml
     torch.manual_seed(cfg.seed)
 
     # ---------------------------------------------------------------------------- build
@@ -84,12 +115,13 @@ def train(cfg: DictConfig) -> str:
         collector=collector,
         metrics_csv=metrics_csv,
     )
-    if cfg.resume:
+    if resume:
         restore_run_state(load_run_checkpoint(files.checkpoint), loop=loop, **checkpointed)
     batch_size = cfg.policy.batch_size
 
     def save() -> None:
         save_checkpoint(files.checkpoint, run_state(loop=loop, **checkpointed))
+        status.write("running", env_steps=loop.env_steps)
 
     # ---------------------------------------------------------------------------- loop
     bar = tqdm(
@@ -182,19 +214,31 @@ def train(cfg: DictConfig) -> str:
             env.close()
     if wandb is not None:
         wandb.experiment.finish()
-    return files.run_dir
 
 
 @hydra.main(version_base="1.3", config_path="../configs", config_name="cvae_mbpo")
 def main(cfg: DictConfig) -> None:
+    # In a multirun, a run that cannot start or go on is reported and recorded (status.json,
+    # job.json) and the sweep goes on; it fails at its end (sweep_status.SweepStatusCallback).
+    multirun = HydraConfig.get().mode == RunMode.MULTIRUN
     try:
         cfg = validate(cfg)
     except ConfigError as err:
-        sys.exit(f"config error: {err}")
+        if not multirun:
+            sys.exit(f"config error: {err}")
+        print(f"config error: {err}", file=sys.stderr)
+        return write_job_file(str(cfg.get("run_dir", "?")), config_error=str(err))
+    if multirun:
+        write_job_file(cfg.run_dir)
+        if cfg.threads is None:  # runs side by side share the cores: one thread each
+            cfg.threads, cfg.progress = 1, False
     try:
         run_dir = train(cfg)
     except (RunError, FloatingPointError) as err:  # says what to do; a traceback adds nothing
-        sys.exit(f"error: {err}")
+        if not multirun:
+            sys.exit(f"error: {err}")
+        print(f"error: {cfg.run_dir}: {err}", file=sys.stderr)
+        return
     print(f"results: {os.path.join(run_dir, 'metrics.csv')} (config.yaml, checkpoint.pt beside it)")
 
 

@@ -151,12 +151,13 @@ class RunConfig:
     eval_every: int = MISSING
     eval_episodes: int = MISSING
     checkpoint_every_epochs: int = MISSING
-    resume: bool = MISSING
+    resume: Any = MISSING  # true | false | "auto"
     run_dir: str = MISSING
     max_consecutive_nonfinite: int = MISSING
     max_nonfinite_env_steps: int = MISSING
     progress: bool = MISSING
     compile: bool = MISSING
+    threads: int | None = MISSING
 
 
 #: The schema of each optional part, by its ``name``.
@@ -243,6 +244,10 @@ def _check_parts(typed: DictConfig) -> None:
 def _check_values(typed: DictConfig) -> None:
     _choice("task.name", typed.task.name, set(TASKS))
     _choice("device", typed.device, {"cpu", "cuda", "auto"})
+    if typed.resume not in (True, False, "auto"):
+        raise ConfigError(f"resume={typed.resume!r} is not allowed; choose true, false or auto.")
+    if typed.threads is not None:
+        _at_least("threads", typed.threads, 1)
     _choice("logger.backend", typed.logger.backend, {"csv", "wandb"})
     _choice("logger.mode", typed.logger.mode, {"online", "offline"})
     at_least_one = [

@@ -1,7 +1,7 @@
 """The run folder of ``cvae_mbpo.py``: what a fresh start and a resume may find there, and what they write.
 
-A run folder holds ``config.yaml`` (the resolved config), ``metrics.csv`` (one row per evaluation)
-and ``checkpoint.pt``. Every refusal here is a :class:`RunError` whose one-line message names the
+A run folder holds ``config.yaml`` (the resolved config), ``metrics.csv`` (one row per evaluation),
+``checkpoint.pt`` and ``status.json`` (running / finished / failed, for sweeps: ``sweep_status.py``). Every refusal here is a :class:`RunError` whose one-line message names the
 file or the key and says what to do; the script prints it without a traceback. Nothing is written
 before every check has passed, and ``config.yaml`` is replaced atomically, so a kill at any moment
 leaves a folder that can be resumed (or, before the first checkpoint, started anew).
@@ -9,7 +9,10 @@ leaves a folder that can be resumed (or, before the first checkpoint, started an
 
 from __future__ import annotations
 
+import json
 import os
+import socket
+import time
 from dataclasses import dataclass
 from typing import Any
 
@@ -19,7 +22,7 @@ from omegaconf import DictConfig, OmegaConf
 from torchrl_cvae.utils import CorruptCheckpointError, load_checkpoint
 
 #: Keys a resumed run may change: where the folder is, how far to go, and how to show progress.
-RESUMABLE_KEYS = frozenset({"resume", "total_frames", "progress", "run_dir"})
+RESUMABLE_KEYS = frozenset({"resume", "total_frames", "progress", "run_dir", "threads"})
 
 
 class RunError(RuntimeError):
@@ -44,11 +47,41 @@ class RunFiles:
     def metrics(self) -> str:
         return os.path.join(self.run_dir, "metrics.csv")
 
+    @property
+    def status(self) -> str:
+        return os.path.join(self.run_dir, "status.json")
 
-def prepare_run_dir(cfg: DictConfig) -> RunFiles:
-    """Check ``cfg.run_dir`` for a fresh start or a resume, then write ``config.yaml`` atomically."""
+
+@dataclass(frozen=True)
+class RunStart:
+    """What :func:`prepare_run_dir` decided: start anew, resume, or (``resume=auto``) nothing to do."""
+
+    files: RunFiles
+    resume: bool
+    finished: bool = False  # resume=auto found the run finished at total_frames already
+
+
+def prepare_run_dir(cfg: DictConfig) -> RunStart:
+    """Check ``cfg.run_dir`` for a fresh start or a resume, then write ``config.yaml`` atomically.
+
+    ``resume=auto`` (what a re-launched sweep needs) resumes a run that has a checkpoint, skips one
+    whose ``status.json`` says it finished at ``total_frames`` or beyond, and starts anew where
+    there is nothing to resume (a folder killed before its first checkpoint is started over).
+    """
     files = RunFiles(cfg.run_dir)
     _check_folder_path(files.run_dir)
+    if cfg.resume == "auto":
+        if not os.path.isfile(files.checkpoint):
+            for stale in (files.metrics, files.status):  # a run killed before its 1st checkpoint
+                if os.path.isfile(stale):
+                    os.remove(stale)
+            return _write_start(cfg, RunStart(files, resume=False))
+        check_resume_config(load_saved_config(files.config), cfg)
+        status = read_status(files.status) or {}
+        done = status.get("state") == "finished" and status.get("env_steps", 0) >= cfg.total_frames
+        return RunStart(files, resume=True, finished=True) if done else _write_start(
+            cfg, RunStart(files, resume=True)
+        )
     if cfg.resume:
         if not os.path.isfile(files.checkpoint):  # never run there, or killed before epoch 1
             raise RunError(
@@ -68,12 +101,18 @@ def prepare_run_dir(cfg: DictConfig) -> RunFiles:
             f"{files.run_dir} holds the metrics of a run that stopped before its first checkpoint, "
             "so there is nothing to resume; delete it or choose another run_dir."
         )
+    return _write_start(cfg, RunStart(files, resume=bool(cfg.resume)))
+
+
+def _write_start(cfg: DictConfig, start: RunStart) -> RunStart:
     try:
-        os.makedirs(files.run_dir, exist_ok=True)
-        write_config(cfg, files.config)
+        os.makedirs(start.files.run_dir, exist_ok=True)
+        write_config(cfg, start.files.config)
     except OSError as err:
-        raise RunError(f"cannot write to run_dir={files.run_dir}: {err.strerror or err}.") from None
-    return files
+        raise RunError(
+            f"cannot write to run_dir={start.files.run_dir}: {err.strerror or err}."
+        ) from None
+    return start
 
 
 def _check_folder_path(run_dir: str) -> None:
@@ -91,12 +130,52 @@ def _check_folder_path(run_dir: str) -> None:
 
 def write_config(cfg: DictConfig, path: str) -> None:
     """``OmegaConf.save`` to ``path + '.tmp'``, fsync, then rename over ``path``."""
+    _write_atomically(path, OmegaConf.to_yaml(cfg, resolve=True))
+
+
+def _write_atomically(path: str, text: str) -> None:
     tmp = path + ".tmp"
     with open(tmp, "w") as f:
-        f.write(OmegaConf.to_yaml(cfg, resolve=True))
+        f.write(text)
         f.flush()
         os.fsync(f.fileno())
     os.replace(tmp, path)
+
+
+class RunStatus:
+    """``status.json`` of a run: ``running`` (with the last checkpoint's env step), ``finished`` or
+    ``failed`` (with the error), plus who runs it (host, pid), so that a sweep's view can tell a
+    live run from a killed one. Written atomically: a reader never sees half a file."""
+
+    def __init__(self, files: RunFiles, cfg: DictConfig) -> None:
+        self.path = files.status
+        self.info = dict(
+            algorithm=cfg.algorithm.name,
+            task=cfg.task.name,
+            seed=cfg.seed,
+            total_frames=cfg.total_frames,
+            host=socket.gethostname(),
+            pid=os.getpid(),
+        )
+        self.env_steps = 0
+
+    def write(self, state: str, env_steps: int | None = None, error: str | None = None) -> None:
+        if env_steps is not None:
+            self.env_steps = env_steps
+        fields = dict(state=state, env_steps=self.env_steps, **self.info, updated=time.time())
+        if error is not None:
+            fields["error"] = error
+        _write_atomically(self.path, json.dumps(fields, indent=1) + "\n")
+
+
+def read_status(path: str) -> dict[str, Any] | None:
+    """The fields of a ``status.json``, or ``None`` if it is missing or unreadable."""
+    try:
+        with open(path) as f:
+            status = json.load(f)
+    except (OSError, ValueError):
+        return None
+    return status if isinstance(status, dict) else None
 
 
 def load_saved_config(path: str) -> DictConfig:

@@ -1,0 +1,148 @@
+"""Sweeps: multiruns through joblib and submitit, status files, resume=auto, the sweep's table."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from _helpers import compose_run_config, run_script
+
+ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT / "sota_scripts"))
+
+import cvae_mbpo  # noqa: E402
+import sweep_status  # noqa: E402
+from mbpo_config import ConfigError, validate  # noqa: E402
+from run_dir import RunError, RunFiles  # noqa: E402
+
+# The shortest real run: model-free SAC, 2 rows.
+TINY = ("preset=smoke", "algorithm=sac", "total_frames=200")
+
+
+def cfg_of(run_dir, *overrides):
+    return validate(compose_run_config(*TINY, f"run_dir={run_dir}", *overrides))
+
+
+def multirun(tmp_path, launcher, *overrides):
+    return run_script(
+        "cvae_mbpo.py",
+        "-m",
+        f"hydra/launcher={launcher}",
+        *TINY,
+        f"run_dir={tmp_path}/runs/" + "${algorithm.name}/seed${seed}",
+        f"hydra.sweep.dir={tmp_path}/sweep",
+        "resume=auto",
+        *overrides,
+    )
+
+
+def status(run_dir):
+    with open(RunFiles(str(run_dir)).status) as f:
+        return json.load(f)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("launcher", ["local", "submitit_local"])  # joblib; submitit's processes
+def test_a_two_run_multirun_finishes_both_and_a_relaunch_skips_them(tmp_path, launcher):
+    done = multirun(tmp_path, launcher, "seed=0,1")
+    assert done.returncode == 0, done.stderr[-3000:]
+    for seed in (0, 1):
+        run = tmp_path / "runs" / "sac" / f"seed{seed}"
+        assert status(run)["state"] == "finished" and status(run)["env_steps"] == 200
+        assert status(run)["seed"] == seed
+        assert (run / "metrics.csv").read_text().count("\n") == 3  # header + 2 rows
+    assert "2 finished" in done.stdout  # the table printed at the end of the sweep
+    saved = (tmp_path / "runs" / "sac" / "seed0" / "config.yaml").read_text()
+    assert "threads: 1" in saved and "progress: false" in saved  # side by side: 1 thread each
+    updated = [status(tmp_path / "runs" / "sac" / f"seed{s}")["updated"] for s in (0, 1)]
+    again = multirun(tmp_path, launcher, "seed=0,1")  # (submitit's jobs print to its logs)
+    assert again.returncode == 0, again.stderr[-3000:]
+    assert "2 finished" in again.stdout
+    assert [status(tmp_path / "runs" / "sac" / f"seed{s}")["updated"] for s in (0, 1)] == updated
+
+
+@pytest.mark.slow
+def test_a_failed_run_does_not_stop_the_sweep_which_then_fails(tmp_path):
+    done = multirun(tmp_path, "local", "seed=0,1", "task.init_random_frames=100,105")  # 2 bad
+    assert done.returncode == 1
+    assert "2 failed, 2 finished" in done.stdout
+    assert "task.init_random_frames=105 must be a multiple of frames_per_batch=10" in done.stdout
+    assert "Traceback" not in done.stderr
+
+
+def test_resume_auto_starts_resumes_and_skips(tmp_path):
+    run = tmp_path / "run"
+    cvae_mbpo.train(cfg_of(run, "resume=auto", "total_frames=100"))  # absent: a fresh start
+    assert status(run)["state"] == "finished" and status(run)["env_steps"] == 100
+    cvae_mbpo.train(cfg_of(run, "resume=auto"))  # finished at 100 < 200: resumed to 200
+    assert status(run)["env_steps"] == 200
+    assert (run / "metrics.csv").read_text().count("\n") == 3
+    before = os.stat(run / "config.yaml").st_mtime_ns
+    cvae_mbpo.train(cfg_of(run, "resume=auto"))  # finished at 200: nothing is done or written
+    assert os.stat(run / "config.yaml").st_mtime_ns == before
+    with pytest.raises(RunError, match="the config differs"):
+        cvae_mbpo.train(cfg_of(run, "resume=auto", "policy.lr=0.1"))
+
+
+def test_resume_auto_starts_over_a_run_killed_before_its_first_checkpoint(tmp_path):
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "metrics.csv").write_text("env_steps\n")  # no checkpoint: nothing to resume
+    (run / "status.json").write_text('{"state": "running"}')
+    cvae_mbpo.train(cfg_of(run, "resume=auto"))
+    assert status(run)["state"] == "finished"
+    assert (run / "metrics.csv").read_text().count("\n") == 3
+
+
+def test_a_run_that_raises_is_recorded_as_failed_with_its_error(tmp_path, monkeypatch):
+    def broken(*args, **kwargs):
+        raise ValueError("simulator exploded\nsecond line")
+
+    monkeypatch.setattr(cvae_mbpo, "evaluate", broken)
+    with pytest.raises(ValueError):
+        cvae_mbpo.train(cfg_of(tmp_path / "run"))
+    assert status(tmp_path / "run")["state"] == "failed"
+    assert status(tmp_path / "run")["error"] == "ValueError: simulator exploded"
+
+
+def test_bad_resume_and_threads_values_are_config_errors():
+    with pytest.raises(ConfigError, match="resume='sometimes' is not allowed"):
+        validate(compose_run_config(*TINY, "resume=sometimes"))
+    with pytest.raises(ConfigError, match="threads=0 must be >= 1"):
+        validate(compose_run_config(*TINY, "threads=0"))
+
+
+def write_status(run_dir, **fields):
+    os.makedirs(run_dir, exist_ok=True)
+    with open(os.path.join(run_dir, "status.json"), "w") as f:
+        json.dump(fields, f)
+
+
+def test_the_table_tells_finished_failed_killed_and_live_runs(tmp_path):
+    import socket
+
+    host = socket.gethostname()
+    gone = subprocess.Popen([sys.executable, "-c", "pass"])
+    gone.wait()  # a pid that no longer runs
+    base = dict(algorithm="sac", task="reacher", total_frames=300, host=host)
+    write_status(tmp_path / "a", state="finished", env_steps=300, seed=0, pid=1, **base)
+    write_status(tmp_path / "b", state="failed", env_steps=100, seed=1, pid=1, error="E: x", **base)
+    write_status(tmp_path / "c", state="running", env_steps=100, seed=2, pid=gone.pid, **base)
+    write_status(tmp_path / "d", state="running", env_steps=0, seed=3, pid=os.getpid(), **base)
+    (tmp_path / "d" / "metrics.csv").write_text("env_steps,eval/return_mean\n100,-12.5\n200,-7.25\n")
+    rows = sweep_status.rows_of(str(tmp_path))
+    assert [r.state for r in rows] == ["finished", "failed", "killed", "running"]
+    assert (rows[3].env_steps, rows[3].eval_return) == (200, -7.25)  # the CSV is newer
+    table = sweep_status.format_table(rows)
+    assert "200/300" in table and "E: x" in table
+    assert table.splitlines()[-1] == "1 failed, 1 finished, 1 killed, 1 running"
+
+
+def test_the_status_command_prints_the_table(tmp_path):
+    write_status(tmp_path / "r", state="finished", env_steps=5, seed=0, total_frames=5)
+    done = run_script("sweep_status.py", tmp_path)
+    assert done.returncode == 0, done.stderr
+    assert "finished" in done.stdout and done.stdout.strip().endswith("1 finished")
+    assert "no runs found" in run_script("sweep_status.py", tmp_path / "none").stdout
