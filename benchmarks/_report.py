@@ -5,6 +5,8 @@ from __future__ import annotations
 import json
 import os
 import platform
+import shlex
+import sys
 from typing import Any
 
 import tensordict
@@ -25,6 +27,12 @@ def machine_info() -> dict[str, Any]:
         "torchrl": torchrl.__version__,
         "tensordict": tensordict.__version__,
     }
+
+
+def command_line() -> str:
+    """This process's command, as typed (with the thread variable, when set)."""
+    env = [f"{k}={os.environ[k]}" for k in ("OMP_NUM_THREADS",) if k in os.environ]
+    return " ".join([*env, "python", shlex.join(sys.argv)])
 
 
 def write_json(payload: dict[str, Any], path: str) -> None:

@@ -25,7 +25,7 @@ import statistics
 import time
 
 import torch
-from _report import machine_info, write_json
+from _report import command_line, machine_info, write_json
 from tensordict import TensorDictBase
 from torchrl.data import Unbounded
 from torchrl.envs import DoubleToFloat, GymEnv, TransformedEnv
@@ -237,7 +237,7 @@ def main() -> None:
         device=str(device),
         results=results,
         machine=machine_info(),
-        command="python benchmarks/world_model_efficiency.py" + (" --quick" if args.quick else ""),
+        command=command_line(),
     )
     for name, value in epoch.items():
         print(f"epoch   {name:20s} {value['seconds_median']:8.3f} s")

@@ -1,0 +1,262 @@
+"""A sweep's results: returns at fixed env steps, env steps to a threshold, IQM, learning curves.
+
+    python sota_scripts/aggregate.py results/paper150 --out results/paper150/aggregate
+    python sota_scripts/aggregate.py runs/ --steps 2500 5000 --threshold reacher=-20 --seeds 0 1 2
+
+Reads every run folder under the given paths (``config.yaml`` for task, algorithm and seed;
+``metrics.csv`` for the evaluation returns) and writes into ``--out``:
+
+* ``returns_at_steps.csv``: per task, algorithm and env step of ``--steps`` (default: every
+  evaluation step that all runs of the pair reached): mean, std (ddof 1), min, max of the
+  evaluation return over seeds, and the number of seeds.
+* ``steps_to_threshold.csv``: per task with a threshold (default: InvertedPendulum 140, near its
+  150-step maximum), the first evaluation step at which each seed's return reached it; seeds that
+  never did are counted (``reached`` = k/n) and make the median ``inf`` when they are half or more.
+* ``iqm.csv``: per algorithm, the interquartile mean over tasks x seeds of the return at the last
+  step all runs reached, each task's returns min-max normalised over all its runs at that step,
+  with rliable's stratified-bootstrap 95% interval. Only seeds that every (task, algorithm) pair
+  has enter (rliable needs a runs x tasks matrix).
+* ``curves_<task>.png`` and ``.pdf``: mean return against env steps with the min-max band over
+  seeds, one line per algorithm, SAC's final return (mean over seeds) as a dashed line.
+* ``summary.md``: the three tables and the command.
+"""
+
+from __future__ import annotations
+
+import argparse
+import glob
+import math
+import os
+import shlex
+import sys
+
+import numpy as np
+import pandas as pd
+from omegaconf import OmegaConf
+
+#: Returns that count as solved, by task (150-step episodes: InvertedPendulum's maximum is 150).
+DEFAULT_THRESHOLDS = {"inverted_pendulum": 140.0}
+RETURN = "eval/return_mean"
+
+
+def load_runs(paths: list[str], seeds: list[int] | None = None) -> pd.DataFrame:
+    """One row per evaluation of every run under ``paths``: task, algorithm, seed, env_steps,
+    return, run_dir. A folder counts as a run if it has ``config.yaml`` and ``metrics.csv``."""
+    frames = []
+    for path in paths:
+        for config in sorted(glob.glob(os.path.join(path, "**", "config.yaml"), recursive=True)):
+            run_dir = os.path.dirname(config)
+            metrics = os.path.join(run_dir, "metrics.csv")
+            if not os.path.isfile(metrics):
+                continue
+            cfg = OmegaConf.load(config)
+            if seeds is not None and cfg.seed not in seeds:
+                continue
+            rows = pd.read_csv(metrics, usecols=["env_steps", RETURN])
+            rows = rows.rename(columns={RETURN: "return"})
+            frames.append(
+                rows.assign(
+                    task=cfg.task.name, algorithm=cfg.algorithm.name, seed=cfg.seed, run_dir=run_dir
+                )
+            )
+    if not frames:
+        raise SystemExit(f"no run folders (config.yaml + metrics.csv) under {paths}")
+    runs = pd.concat(frames, ignore_index=True)
+    duplicated = runs.duplicated(["task", "algorithm", "seed", "env_steps"])
+    if duplicated.any():
+        twice = runs[duplicated].iloc[0]
+        raise SystemExit(
+            f"{twice.task}/{twice.algorithm} seed {twice.seed} appears in more than one run "
+            "folder; aggregate one of them (pass its folder, or --seeds)."
+        )
+    return runs[["task", "algorithm", "seed", "env_steps", "return", "run_dir"]]
+
+
+def common_steps(runs: pd.DataFrame) -> list[int]:
+    """Evaluation steps that every run of the pair reached, per pair; their union, sorted."""
+    steps: set[int] = set()
+    for _, pair in runs.groupby(["task", "algorithm"]):
+        per_seed = [set(g.env_steps) for _, g in pair.groupby("seed")]
+        steps |= set.intersection(*per_seed)
+    return sorted(steps)
+
+
+def last_common_step(runs: pd.DataFrame) -> int:
+    """The last evaluation step that every run in ``runs`` reached."""
+    per_run = [set(g.env_steps) for _, g in runs.groupby(["algorithm", "seed"])]
+    common = set.intersection(*per_run)
+    if not common:
+        raise ValueError("the runs share no evaluation step")
+    return max(common)
+
+
+def returns_at(runs: pd.DataFrame, steps: list[int]) -> pd.DataFrame:
+    """Mean, std, min, max and number of seeds of the return at each of ``steps``."""
+    at = runs[runs.env_steps.isin(steps)]
+    table = at.groupby(["task", "algorithm", "env_steps"])["return"].agg(
+        ["mean", "std", "min", "max", "count"]
+    )
+    return table.rename(columns={"count": "seeds"}).reset_index()
+
+
+def steps_to_threshold(runs: pd.DataFrame, thresholds: dict[str, float]) -> pd.DataFrame:
+    """Per (task, algorithm): each seed's first evaluation step with return >= the task's threshold
+    (``inf`` if never), how many seeds reached it, and the median over all seeds."""
+    out = []
+    for (task, algorithm), pair in runs.groupby(["task", "algorithm"]):
+        if task not in thresholds:
+            continue
+        firsts = {}
+        for seed, run in pair.groupby("seed"):
+            hit = run[run["return"] >= thresholds[task]].env_steps
+            firsts[int(seed)] = float(hit.min()) if len(hit) else math.inf
+        values = list(firsts.values())
+        reached = [v for v in values if math.isfinite(v)]
+        out.append(
+            dict(
+                task=task,
+                algorithm=algorithm,
+                threshold=thresholds[task],
+                reached=f"{len(reached)}/{len(values)}",
+                median_steps=float(np.median(values)),  # inf when half or more never reached it
+                mean_steps_of_reached=float(np.mean(reached)) if reached else math.inf,
+                per_seed=" ".join(
+                    f"{s}:{'never' if math.isinf(v) else int(v)}" for s, v in sorted(firsts.items())
+                ),
+            )
+        )
+    return pd.DataFrame(out)
+
+
+def normalized_final_scores(runs: pd.DataFrame) -> tuple[dict[str, np.ndarray], list[str], int]:
+    """{algorithm: [seeds x tasks]} of min-max normalised returns at the last common step of
+    each task, over the tasks every algorithm ran and the seeds every pair has; and the tasks."""
+    algorithms = sorted(runs.algorithm.unique())
+    tasks = sorted(t for t, g in runs.groupby("task") if set(g.algorithm) == set(algorithms))
+    seed_sets = [set(runs[(runs.task == t) & (runs.algorithm == a)].seed) for t in tasks for a in algorithms]
+    seeds = sorted(set.intersection(*seed_sets)) if seed_sets else []
+    if not tasks or not seeds:
+        raise ValueError("IQM needs at least one task that every algorithm ran with common seeds")
+    scores = {a: np.zeros((len(seeds), len(tasks))) for a in algorithms}
+    for j, task in enumerate(tasks):
+        of_task = runs[(runs.task == task) & runs.seed.isin(seeds)]
+        step = last_common_step(of_task)
+        final = of_task[of_task.env_steps == step].set_index(["algorithm", "seed"])["return"]
+        lo, hi = final.min(), final.max()
+        for a in algorithms:
+            values = np.array([final[(a, s)] for s in seeds], dtype=float)
+            scores[a][:, j] = (values - lo) / (hi - lo) if hi > lo else np.zeros(len(seeds))
+    return scores, tasks, len(seeds)
+
+
+def iqm_table(runs: pd.DataFrame, reps: int = 20_000, seed: int = 0) -> pd.DataFrame:
+    """IQM of the normalised final returns with rliable's stratified-bootstrap 95% interval."""
+    from rliable import library as rly
+    from rliable import metrics
+
+    scores, tasks, n_seeds = normalized_final_scores(runs)
+    point, interval = rly.get_interval_estimates(
+        scores,
+        lambda x: np.array([metrics.aggregate_iqm(x)]),
+        reps=reps,
+        random_state=np.random.RandomState(seed),
+    )
+    return pd.DataFrame(
+        [
+            dict(
+                algorithm=a,
+                iqm=float(point[a][0]),
+                ci_low=float(interval[a][0, 0]),
+                ci_high=float(interval[a][1, 0]),
+                tasks=" ".join(tasks),
+                seeds=n_seeds,
+            )
+            for a in scores
+        ]
+    )
+
+
+def plot_curves(runs: pd.DataFrame, out_dir: str, baseline: str = "sac") -> list[str]:
+    """One figure per task in the paper's style; returns the files written."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    written = []
+    for task, of_task in runs.groupby("task"):
+        fig, ax = plt.subplots(figsize=(5.0, 3.6))
+        for algorithm, pair in of_task.groupby("algorithm"):
+            curve = pair.groupby("env_steps")["return"].agg(["mean", "min", "max", "count"])
+            n = int(curve["count"].max())
+            (line,) = ax.plot(curve.index, curve["mean"], label=f"{algorithm} ({n} seeds)")
+            ax.fill_between(curve.index, curve["min"], curve["max"], alpha=0.2, color=line.get_color())
+        if baseline in set(of_task.algorithm):
+            sac = of_task[of_task.algorithm == baseline]
+            final = sac[sac.env_steps == sac.groupby("seed").env_steps.transform("max")]["return"]
+            ax.axhline(final.mean(), ls="--", color="k", lw=1, label=f"{baseline} final")
+        ax.set(xlabel="env steps", ylabel="evaluation return", title=task)
+        ax.legend(fontsize=7)
+        fig.tight_layout()
+        for ext in ("png", "pdf"):
+            path = os.path.join(out_dir, f"curves_{task}.{ext}")
+            fig.savefig(path, dpi=150)
+            written.append(path)
+        plt.close(fig)
+    return written
+
+
+def markdown(table: pd.DataFrame) -> str:
+    """A pipe table (4 significant digits), without pandas' optional tabulate dependency."""
+
+    def cell(value) -> str:
+        return f"{value:.4g}" if isinstance(value, float) else str(value)
+
+    lines = ["| " + " | ".join(table.columns) + " |", "|" + "---|" * len(table.columns)]
+    lines += ["| " + " | ".join(cell(v) for v in row) + " |" for row in table.itertuples(index=False)]
+    return "\n".join(lines)
+
+
+def _parse_thresholds(items: list[str]) -> dict[str, float]:
+    thresholds = dict(DEFAULT_THRESHOLDS)
+    for item in items:
+        task, sep, value = item.partition("=")
+        if not sep:
+            raise SystemExit(f"--threshold {item!r}: write task=value, e.g. reacher=-20")
+        thresholds[task] = float(value)
+    return thresholds
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("paths", nargs="+", help="folders holding run folders")
+    parser.add_argument("--out", default=None, help="output folder (default: <first path>/aggregate)")
+    parser.add_argument("--steps", type=int, nargs="*", default=None, help="env steps of the table")
+    parser.add_argument("--threshold", action="append", default=[], help="task=return, repeatable")
+    parser.add_argument("--seeds", type=int, nargs="*", default=None, help="only these seeds")
+    parser.add_argument("--reps", type=int, default=20_000, help="bootstrap replications")
+    args = parser.parse_args(argv)
+    out = args.out or os.path.join(args.paths[0], "aggregate")
+    os.makedirs(out, exist_ok=True)
+    runs = load_runs(args.paths, args.seeds)
+    tables = {
+        "returns_at_steps": returns_at(runs, args.steps or common_steps(runs)),
+        "steps_to_threshold": steps_to_threshold(runs, _parse_thresholds(args.threshold)),
+    }
+    try:
+        tables["iqm"] = iqm_table(runs, reps=args.reps)
+    except ValueError as err:
+        print(f"no IQM: {err}", file=sys.stderr)
+    for name, table in tables.items():
+        table.to_csv(os.path.join(out, f"{name}.csv"), index=False)
+    figures = plot_curves(runs, out)
+    command = "python " + shlex.join([sys.argv[0], *(argv if argv is not None else sys.argv[1:])])
+    with open(os.path.join(out, "summary.md"), "w") as f:
+        f.write(f"Written by `{command}`.\n")
+        for name, table in tables.items():
+            f.write(f"\n## {name}\n\n{markdown(table)}\n")
+    print(f"wrote {len(tables)} tables and {len(figures)} figures to {out}")
+
+
+if __name__ == "__main__":
+    main()

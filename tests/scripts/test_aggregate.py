@@ -1,0 +1,120 @@
+"""The aggregation of a sweep, on synthetic run folders whose answers are known."""
+
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from _helpers import run_script
+
+ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT / "sota_scripts"))
+
+import aggregate  # noqa: E402
+
+# returns[task][algorithm][seed] at env steps 100, 200, 300
+RETURNS = {
+    "inverted_pendulum": {
+        "cvae_mbpo": {0: [150, 150, 150], 1: [20, 145, 150], 2: [10, 30, 60]},
+        "sac": {0: [5, 10, 20], 1: [6, 12, 30], 2: [7, 14, 40]},
+    },
+    "reacher": {
+        "cvae_mbpo": {0: [-50, -20, -5], 1: [-60, -30, -10], 2: [-40, -20, -4]},
+        "sac": {0: [-70, -60, -50], 1: [-80, -60, -45], 2: [-90, -70, -55]},
+    },
+}
+
+
+def write_run(root, task, algorithm, seed, returns, steps=(100, 200, 300)):
+    run = root / task / algorithm / f"seed{seed}"
+    run.mkdir(parents=True)
+    (run / "config.yaml").write_text(
+        f"seed: {seed}\ntask:\n  name: {task}\nalgorithm:\n  name: {algorithm}\n"
+    )
+    pd.DataFrame({"env_steps": steps[: len(returns)], "eval/return_mean": returns}).assign(
+        epoch=1
+    ).to_csv(run / "metrics.csv", index=False)
+
+
+@pytest.fixture
+def sweep(tmp_path):
+    for task, algorithms in RETURNS.items():
+        for algorithm, seeds in algorithms.items():
+            for seed, returns in seeds.items():
+                write_run(tmp_path, task, algorithm, seed, returns)
+    return tmp_path
+
+
+def test_returns_at_fixed_steps(sweep):
+    runs = aggregate.load_runs([str(sweep)])
+    assert len(runs) == 2 * 2 * 3 * 3
+    table = aggregate.returns_at(runs, [200]).set_index(["task", "algorithm"])
+    row = table.loc[("inverted_pendulum", "cvae_mbpo")]
+    assert (row["mean"], row["min"], row["max"], row.seeds) == (
+        pytest.approx(325 / 3), 30, 150, 3
+    )
+    assert row["std"] == pytest.approx(np.std([150, 145, 30], ddof=1))
+
+
+def test_steps_to_threshold_counts_the_seeds_that_never_reach_it(sweep):
+    runs = aggregate.load_runs([str(sweep)])
+    table = aggregate.steps_to_threshold(runs, {"inverted_pendulum": 140.0})
+    assert set(table.task) == {"inverted_pendulum"}  # reacher has no threshold
+    row = table.set_index("algorithm").loc["cvae_mbpo"]
+    assert row.reached == "2/3" and row.per_seed == "0:100 1:200 2:never"
+    assert (row.median_steps, row.mean_steps_of_reached) == (200.0, 150.0)
+    sac = table.set_index("algorithm").loc["sac"]
+    assert sac.reached == "0/3" and math.isinf(sac.median_steps)
+
+
+def test_iqm_on_normalised_final_returns_by_hand(sweep):
+    runs = aggregate.load_runs([str(sweep)])
+    scores, tasks, seeds = aggregate.normalized_final_scores(runs)
+    assert tasks == ["inverted_pendulum", "reacher"] and seeds == 3
+    # inverted_pendulum at 300: all runs span 20..150; reacher: -55..-4
+    ip = (np.array([150, 150, 60]) - 20) / 130
+    re = (np.array([-5, -10, -4]) + 55) / 51
+    np.testing.assert_allclose(scores["cvae_mbpo"], np.stack([ip, re], 1))
+    table = aggregate.iqm_table(runs, reps=2000).set_index("algorithm")
+    middle_four = np.sort(np.concatenate([ip, re]))[1:-1]  # 25% cut of 6 values: 1 each side
+    assert table.loc["cvae_mbpo", "iqm"] == pytest.approx(middle_four.mean())
+    for algorithm in ("cvae_mbpo", "sac"):
+        low, iqm, high = table.loc[algorithm, ["ci_low", "iqm", "ci_high"]]
+        assert 0 <= low <= iqm <= high <= 1
+    assert table.loc["sac", "ci_high"] < table.loc["cvae_mbpo", "ci_low"]
+
+
+def test_iqm_uses_the_seeds_every_pair_has_and_the_last_step_all_reached(tmp_path):
+    write_run(tmp_path, "reacher", "a", 0, [1, 2, 3])
+    write_run(tmp_path, "reacher", "a", 1, [1, 2])  # stopped at 200
+    write_run(tmp_path, "reacher", "b", 0, [0, 0, 0])
+    write_run(tmp_path, "reacher", "b", 1, [4, 4, 4])
+    write_run(tmp_path, "reacher", "b", 2, [9, 9, 9])  # no seed 2 for a: left out
+    scores, _, seeds = aggregate.normalized_final_scores(aggregate.load_runs([str(tmp_path)]))
+    assert seeds == 2  # at step 200: a = 2, 2; b = 0, 4
+    np.testing.assert_allclose(scores["a"][:, 0], [0.5, 0.5])
+    np.testing.assert_allclose(scores["b"][:, 0], [0.0, 1.0])
+
+
+def test_the_same_seed_twice_is_refused(tmp_path):
+    write_run(tmp_path / "x", "reacher", "a", 0, [1])
+    write_run(tmp_path / "y", "reacher", "a", 0, [1])
+    with pytest.raises(SystemExit, match="reacher/a seed 0 appears in more than one run folder"):
+        aggregate.load_runs([str(tmp_path)])
+
+
+def test_the_command_writes_tables_figures_and_summary(sweep, tmp_path):
+    out = tmp_path / "out"
+    done = run_script("aggregate.py", sweep, "--out", out, "--reps", "500")
+    assert done.returncode == 0, done.stderr
+    for name in ("returns_at_steps.csv", "steps_to_threshold.csv", "iqm.csv", "summary.md"):
+        assert (out / name).stat().st_size > 0
+    for task in RETURNS:
+        for ext in ("png", "pdf"):
+            assert (out / f"curves_{task}.{ext}").stat().st_size > 1000
+    summary = (out / "summary.md").read_text()
+    assert "| inverted_pendulum | cvae_mbpo | 140 | 2/3 |" in summary
+    assert summary.startswith("Written by `python ")
+    assert "no run folders" in run_script("aggregate.py", tmp_path / "none").stderr
