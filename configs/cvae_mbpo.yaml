@@ -26,6 +26,8 @@ num_collectors: 1             # >1: multi-process collection (MultiSyncCollector
 eval_every: 250               # env steps between evaluations (a multiple of frames_per_batch)
 eval_episodes: 5              # complete deterministic episodes per evaluation
 checkpoint_every_epochs: 4    # also at the end; 0 = only at the end
+keep_checkpoints_at: []       # env steps whose checkpoint is also kept, as checkpoint_<steps>.pt
+                              #   (figures over training time: plot_reacher_trajectories.py)
 resume: false                 # true: continue the run in run_dir; auto: resume it, skip it if it
                               #   finished, start it if absent (for re-launched sweeps)
 run_dir: runs/${task.name}/${algorithm.name}/seed${seed}

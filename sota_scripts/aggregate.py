@@ -39,9 +39,12 @@ DEFAULT_THRESHOLDS = {"inverted_pendulum": 140.0}
 RETURN = "eval/return_mean"
 
 
-def load_runs(paths: list[str], seeds: list[int] | None = None) -> pd.DataFrame:
+def load_runs(
+    paths: list[str], seeds: list[int] | None = None, columns: tuple[str, ...] = ()
+) -> pd.DataFrame:
     """One row per evaluation of every run under ``paths``: task, algorithm, seed, env_steps,
-    return, run_dir. A folder counts as a run if it has ``config.yaml`` and ``metrics.csv``."""
+    return, run_dir, and the CSV's ``columns`` (NaN where a run has none). A folder counts as a
+    run if it has ``config.yaml`` and ``metrics.csv``."""
     frames = []
     for path in paths:
         for config in sorted(glob.glob(os.path.join(path, "**", "config.yaml"), recursive=True)):
@@ -52,7 +55,8 @@ def load_runs(paths: list[str], seeds: list[int] | None = None) -> pd.DataFrame:
             cfg = OmegaConf.load(config)
             if seeds is not None and cfg.seed not in seeds:
                 continue
-            rows = pd.read_csv(metrics, usecols=["env_steps", RETURN])
+            rows = pd.read_csv(metrics)
+            rows = rows.reindex(columns=["env_steps", RETURN, *columns])
             rows = rows.rename(columns={RETURN: "return"})
             frames.append(
                 rows.assign(
@@ -69,7 +73,7 @@ def load_runs(paths: list[str], seeds: list[int] | None = None) -> pd.DataFrame:
             f"{twice.task}/{twice.algorithm} seed {twice.seed} appears in more than one run "
             "folder; aggregate one of them (pass its folder, or --seeds)."
         )
-    return runs[["task", "algorithm", "seed", "env_steps", "return", "run_dir"]]
+    return runs[["task", "algorithm", "seed", "env_steps", "return", *columns, "run_dir"]]
 
 
 def common_steps(runs: pd.DataFrame) -> list[int]:
@@ -176,8 +180,16 @@ def iqm_table(runs: pd.DataFrame, reps: int = 20_000, seed: int = 0) -> pd.DataF
     )
 
 
-def plot_curves(runs: pd.DataFrame, out_dir: str, baseline: str = "sac") -> list[str]:
-    """One figure per task in the paper's style; returns the files written."""
+def plot_curves(
+    runs: pd.DataFrame,
+    out_dir: str,
+    baseline: str | None = "sac",
+    value: str = "return",
+    ylabel: str = "evaluation return",
+    prefix: str = "curves",
+) -> list[str]:
+    """One figure per task in the paper's style (``value`` against env steps: mean over seeds,
+    min-max band, ``baseline``'s final mean dashed); returns the files written."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -186,20 +198,20 @@ def plot_curves(runs: pd.DataFrame, out_dir: str, baseline: str = "sac") -> list
     written = []
     for task, of_task in runs.groupby("task"):
         fig, ax = plt.subplots(figsize=(5.0, 3.6))
-        for algorithm, pair in of_task.groupby("algorithm"):
-            curve = pair.groupby("env_steps")["return"].agg(["mean", "min", "max", "count"])
+        for algorithm, pair in of_task.dropna(subset=[value]).groupby("algorithm"):
+            curve = pair.groupby("env_steps")[value].agg(["mean", "min", "max", "count"])
             n = int(curve["count"].max())
             (line,) = ax.plot(curve.index, curve["mean"], label=f"{algorithm} ({n} seeds)")
             ax.fill_between(curve.index, curve["min"], curve["max"], alpha=0.2, color=line.get_color())
         if baseline in set(of_task.algorithm):
             sac = of_task[of_task.algorithm == baseline]
-            final = sac[sac.env_steps == sac.groupby("seed").env_steps.transform("max")]["return"]
+            final = sac[sac.env_steps == sac.groupby("seed").env_steps.transform("max")][value]
             ax.axhline(final.mean(), ls="--", color="k", lw=1, label=f"{baseline} final")
-        ax.set(xlabel="env steps", ylabel="evaluation return", title=task)
+        ax.set(xlabel="env steps", ylabel=ylabel, title=task)
         ax.legend(fontsize=7)
         fig.tight_layout()
         for ext in ("png", "pdf"):
-            path = os.path.join(out_dir, f"curves_{task}.{ext}")
+            path = os.path.join(out_dir, f"{prefix}_{task}.{ext}")
             fig.savefig(path, dpi=150)
             written.append(path)
         plt.close(fig)

@@ -203,6 +203,8 @@ def _train(cfg: DictConfig, files: RunFiles, resume: bool, status: RunStatus) ->
         bar.update(batch.numel())
         if cadence.should_checkpoint(env_steps):
             save()
+        if env_steps in cfg.keep_checkpoints_at:  # a copy, for figures over training time
+            save_checkpoint(files.kept_checkpoint(env_steps), run_state(loop=loop, **checkpointed))
 
     # ---------------------------------------------------------------------------- teardown
     loop.wall_time = time.perf_counter() - start_wall

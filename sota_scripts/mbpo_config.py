@@ -151,6 +151,7 @@ class RunConfig:
     eval_every: int = MISSING
     eval_episodes: int = MISSING
     checkpoint_every_epochs: int = MISSING
+    keep_checkpoints_at: list[int] = MISSING
     resume: Any = MISSING  # true | false | "auto"
     run_dir: str = MISSING
     max_consecutive_nonfinite: int = MISSING
@@ -355,4 +356,7 @@ def _check_values(typed: DictConfig) -> None:
     _multiple("task.epoch_length", typed.task.epoch_length, "frames_per_batch", fpb)
     _multiple("task.init_random_frames", typed.task.init_random_frames, "frames_per_batch", fpb)
     _multiple("total_frames", typed.total_frames, "frames_per_batch", fpb)
+    for steps in typed.keep_checkpoints_at:
+        _at_least("keep_checkpoints_at[]", steps, fpb)
+        _multiple("keep_checkpoints_at[]", steps, "frames_per_batch", fpb)
     _multiple("frames_per_batch", fpb, "num_collectors", typed.num_collectors)

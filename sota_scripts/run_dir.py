@@ -21,8 +21,13 @@ from omegaconf import DictConfig, OmegaConf
 
 from torchrl_cvae.utils import CorruptCheckpointError, load_checkpoint
 
-#: Keys a resumed run may change: where the folder is, how far to go, and how to show progress.
-RESUMABLE_KEYS = frozenset({"resume", "total_frames", "progress", "run_dir", "threads"})
+#: Keys a resumed run may change: where the folder is, how far to go, what it shows and keeps.
+RESUMABLE_KEYS = frozenset(
+    {"resume", "total_frames", "progress", "run_dir", "threads", "keep_checkpoints_at"}
+)
+#: Keys added to the config after runs were saved, with the value that means "as before": a saved
+#: run without the key resumes (and loads for figures) as if it had had this value.
+ADDED_KEYS: dict[str, Any] = {"keep_checkpoints_at": []}
 
 
 class RunError(RuntimeError):
@@ -50,6 +55,10 @@ class RunFiles:
     @property
     def status(self) -> str:
         return os.path.join(self.run_dir, "status.json")
+
+    def kept_checkpoint(self, env_steps: int) -> str:
+        """The copy of the checkpoint kept at ``env_steps`` (config ``keep_checkpoints_at``)."""
+        return os.path.join(self.run_dir, f"checkpoint_{env_steps}.pt")
 
 
 @dataclass(frozen=True)
@@ -190,6 +199,9 @@ def load_saved_config(path: str) -> DictConfig:
         raise RunError(f"{path} is not valid YAML ({first_line}); {what_to_do}.") from None
     if not isinstance(saved, DictConfig) or len(saved) == 0:
         raise RunError(f"{path} is empty; {what_to_do}.")
+    for key, before in ADDED_KEYS.items():
+        if key not in saved:
+            saved[key] = before
     return saved
 
 

@@ -17,7 +17,7 @@ sys.path.insert(0, str(ROOT / "sota_scripts"))
 
 import cvae_mbpo  # noqa: E402
 import run_dir as run_dir_module  # noqa: E402
-from mbpo_config import validate  # noqa: E402
+from mbpo_config import ConfigError, validate  # noqa: E402
 from mbpo_utils import TIME_COLUMNS  # noqa: E402
 from run_dir import RunError  # noqa: E402
 
@@ -232,3 +232,28 @@ def test_too_many_nonfinite_env_steps_stop_the_run(tmp_path, faulty_train_env):
         match=r"returned 3 non-finite transitions \(max_nonfinite_env_steps=2\); check the sim",
     ):
         cvae_mbpo.train(cfg_of(tmp_path / "run", "max_nonfinite_env_steps=2"))
+
+
+def test_checkpoints_kept_at_chosen_env_steps(tmp_path):
+    from torchrl_cvae.utils import load_checkpoint
+
+    run = tmp_path / "run"
+    cvae_mbpo.train(cfg_of(run, "total_frames=200", "keep_checkpoints_at=[60,200]"))
+    assert sorted(p.name for p in run.glob("checkpoint_*.pt")) == [
+        "checkpoint_200.pt",
+        "checkpoint_60.pt",
+    ]
+    assert load_checkpoint(str(run / "checkpoint_60.pt"))["loop"]["env_steps"] == 60
+    with pytest.raises(ConfigError, match=r"keep_checkpoints_at\[\]=65 must be a multiple"):
+        cfg_of(run, "keep_checkpoints_at=[65]")
+
+
+def test_a_run_saved_before_a_key_was_added_resumes(tmp_path):
+    run = tmp_path / "run"
+    cvae_mbpo.train(cfg_of(run, "total_frames=100"))
+    saved = (run / "config.yaml").read_text()
+    (run / "config.yaml").write_text(
+        "\n".join(line for line in saved.splitlines() if not line.startswith("keep_checkpoints_at"))
+    )
+    cvae_mbpo.train(cfg_of(run, "total_frames=200", "resume=true"))
+    assert pd.read_csv(run / "metrics.csv")["env_steps"].tolist() == [100, 200]
