@@ -10,7 +10,7 @@ import traceback
 from collections.abc import Callable
 
 import torch
-from _report import machine_info, write_json
+from _report import command_line, machine_info, write_json
 from tensordict import TensorDict
 from torch import nn
 
@@ -155,6 +155,7 @@ def measure_and_report(
         "benchmark": name,
         "config": {**config, **vars(args)},
         "machine": machine_info(),
+        "command": command_line(),
         "results": results,
         "compile": compile_info,
     }
