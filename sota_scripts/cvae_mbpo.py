@@ -49,7 +49,7 @@ from mbpo_utils import (
 from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
 from omegaconf import DictConfig
-from run_dir import RunError, RunFiles, RunStatus, load_run_checkpoint, prepare_run_dir
+from run_dir import RunError, RunFiles, RunStatus, load_run_checkpoint, prepare_run_dir, recorded
 from sweep_status import write_job_file
 from tqdm.auto import tqdm
 
@@ -81,14 +81,8 @@ def train(cfg: DictConfig) -> str:
         return cfg.run_dir
     if cfg.threads is not None:
         torch.set_num_threads(cfg.threads)
-    status = RunStatus(start.files, cfg)
-    status.write("running")
-    try:
+    with recorded(RunStatus(start.files, cfg)) as status:  # running, then finished or failed
         _train(cfg, start.files, start.resume, status)
-    except BaseException as err:  # a kill -9 leaves "running": sweep_status.py checks the pid
-        status.write("failed", error=f"{type(err).__name__}: {err}".splitlines()[0])
-        raise
-    status.write("finished")
     return cfg.run_dir
 
 
@@ -133,6 +127,7 @@ def _train(cfg: DictConfig, files: RunFiles, resume: bool, status: RunStatus) ->
     )
     start_wall, collected = time.perf_counter() - loop.wall_time, iter(collector)
     while loop.env_steps < cfg.total_frames:
+        status.raise_if_terminated()  # after a SIGTERM: stop here, from the last checkpoint
         # Real env steps -> real buffer (D_env); non-finite ones are dropped and counted.
         with timer("env"):
             batch = next(collected).reshape(-1)

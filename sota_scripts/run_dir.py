@@ -11,8 +11,12 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import socket
+import threading
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any
 
@@ -167,6 +171,11 @@ class RunStatus:
             pid=os.getpid(),
         )
         self.env_steps = 0
+        self.terminated_by: str | None = None  # set by recorded()'s SIGTERM handler
+
+    def raise_if_terminated(self) -> None:
+        if self.terminated_by is not None:
+            raise Terminated(f"stopped by {self.terminated_by}")
 
     def write(self, state: str, env_steps: int | None = None, error: str | None = None) -> None:
         if env_steps is not None:
@@ -175,6 +184,36 @@ class RunStatus:
         if error is not None:
             fields["error"] = error
         _write_atomically(self.path, json.dumps(fields, indent=1) + "\n")
+
+
+class Terminated(BaseException):
+    """SIGTERM (``kill``, a cluster's preemption or time limit) as an exception, so that the run's
+    status says so; like every other stop, it leaves the last checkpoint to resume from."""
+
+
+@contextmanager
+def recorded(status: RunStatus) -> Iterator[RunStatus]:
+    """``running`` on entry; ``finished`` on a clean exit; ``failed`` with the error's first line
+    if anything raises. SIGTERM is noted and raised as :class:`Terminated` at the loop's next
+    :meth:`RunStatus.raise_if_terminated` (raised from the handler itself, it could land inside
+    any library code). A SIGKILL leaves ``running``: ``sweep_status.py`` then finds the pid gone.
+    """
+
+    def note(signum: int, frame: object) -> None:
+        status.terminated_by = signal.Signals(signum).name
+
+    in_main = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, note) if in_main else None
+    status.write("running")
+    try:
+        yield status
+    except BaseException as err:
+        status.write("failed", error=f"{type(err).__name__}: {err}".splitlines()[0])
+        raise
+    finally:
+        if in_main:
+            signal.signal(signal.SIGTERM, previous)
+    status.write("finished")
 
 
 def read_status(path: str) -> dict[str, Any] | None:

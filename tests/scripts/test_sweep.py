@@ -146,3 +146,24 @@ def test_the_status_command_prints_the_table(tmp_path):
     assert done.returncode == 0, done.stderr
     assert "finished" in done.stdout and done.stdout.strip().endswith("1 finished")
     assert "no runs found" in run_script("sweep_status.py", tmp_path / "none").stdout
+
+
+def test_sigterm_stops_the_run_as_failed_and_resume_auto_continues_it(tmp_path):
+    import signal
+    import time
+
+    run = tmp_path / "run"
+    args = [*TINY, "total_frames=3000", f"run_dir={run}", "resume=auto"]
+    proc = subprocess.Popen(
+        [sys.executable, "sota_scripts/cvae_mbpo.py", *args], cwd=ROOT, stderr=subprocess.PIPE, text=True
+    )
+    while not (run / "checkpoint.pt").exists():  # polls for a file, asserts nothing on time
+        assert proc.poll() is None, proc.stderr.read()
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGTERM)
+    assert proc.wait() != 0
+    assert status(run)["state"] == "failed"
+    assert status(run)["error"] == "Terminated: stopped by SIGTERM"
+    assert status(run)["env_steps"] < 500  # stopped soon after its first checkpoint (at 100)
+    cvae_mbpo.train(cfg_of(run, "total_frames=500", "resume=auto"))  # a shorter run's end
+    assert status(run)["state"] == "finished" and status(run)["env_steps"] == 500
