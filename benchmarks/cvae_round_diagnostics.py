@@ -50,7 +50,6 @@ import torch
 from _report import machine_info, write_json
 from tensordict import TensorDict, TensorDictBase
 from torchrl.envs import DoubleToFloat, GymEnv, TransformedEnv
-from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 import torchrl_cvae.trainers.cvae_model_trainer as cvae_trainer_module
 import torchrl_cvae.trainers.ensemble_model_trainer as ensemble_trainer_module

@@ -27,11 +27,11 @@ import argparse
 import glob
 import math
 import os
-import shlex
 import sys
 
 import numpy as np
 import pandas as pd
+from figure_files import command_of, save_figure
 from omegaconf import OmegaConf
 
 #: Returns that count as solved, by task (150-step episodes: InvertedPendulum's maximum is 150).
@@ -137,7 +137,9 @@ def normalized_final_scores(runs: pd.DataFrame) -> tuple[dict[str, np.ndarray], 
     each task, over the tasks every algorithm ran and the seeds every pair has; and the tasks."""
     algorithms = sorted(runs.algorithm.unique())
     tasks = sorted(t for t, g in runs.groupby("task") if set(g.algorithm) == set(algorithms))
-    seed_sets = [set(runs[(runs.task == t) & (runs.algorithm == a)].seed) for t in tasks for a in algorithms]
+    seed_sets = [
+        set(runs[(runs.task == t) & (runs.algorithm == a)].seed) for t in tasks for a in algorithms
+    ]
     seeds = sorted(set.intersection(*seed_sets)) if seed_sets else []
     if not tasks or not seeds:
         raise ValueError("IQM needs at least one task that every algorithm ran with common seeds")
@@ -202,7 +204,9 @@ def plot_curves(
             curve = pair.groupby("env_steps")[value].agg(["mean", "min", "max", "count"])
             n = int(curve["count"].max())
             (line,) = ax.plot(curve.index, curve["mean"], label=f"{algorithm} ({n} seeds)")
-            ax.fill_between(curve.index, curve["min"], curve["max"], alpha=0.2, color=line.get_color())
+            ax.fill_between(
+                curve.index, curve["min"], curve["max"], alpha=0.2, color=line.get_color()
+            )
         if baseline in set(of_task.algorithm):
             sac = of_task[of_task.algorithm == baseline]
             final = sac[sac.env_steps == sac.groupby("seed").env_steps.transform("max")][value]
@@ -210,11 +214,7 @@ def plot_curves(
         ax.set(xlabel="env steps", ylabel=ylabel, title=task)
         ax.legend(fontsize=7)
         fig.tight_layout()
-        for ext in ("png", "pdf"):
-            path = os.path.join(out_dir, f"{prefix}_{task}.{ext}")
-            fig.savefig(path, dpi=150)
-            written.append(path)
-        plt.close(fig)
+        written += save_figure(fig, os.path.join(out_dir, f"{prefix}_{task}"), dpi=150)
     return written
 
 
@@ -225,7 +225,9 @@ def markdown(table: pd.DataFrame) -> str:
         return f"{value:.4g}" if isinstance(value, float) else str(value)
 
     lines = ["| " + " | ".join(table.columns) + " |", "|" + "---|" * len(table.columns)]
-    lines += ["| " + " | ".join(cell(v) for v in row) + " |" for row in table.itertuples(index=False)]
+    lines += [
+        "| " + " | ".join(cell(v) for v in row) + " |" for row in table.itertuples(index=False)
+    ]
     return "\n".join(lines)
 
 
@@ -242,7 +244,9 @@ def _parse_thresholds(items: list[str]) -> dict[str, float]:
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("paths", nargs="+", help="folders holding run folders")
-    parser.add_argument("--out", default=None, help="output folder (default: <first path>/aggregate)")
+    parser.add_argument(
+        "--out", default=None, help="output folder (default: <first path>/aggregate)"
+    )
     parser.add_argument("--steps", type=int, nargs="*", default=None, help="env steps of the table")
     parser.add_argument("--threshold", action="append", default=[], help="task=return, repeatable")
     parser.add_argument("--seeds", type=int, nargs="*", default=None, help="only these seeds")
@@ -262,9 +266,8 @@ def main(argv: list[str] | None = None) -> None:
     for name, table in tables.items():
         table.to_csv(os.path.join(out, f"{name}.csv"), index=False)
     figures = plot_curves(runs, out)
-    command = "python " + shlex.join([sys.argv[0], *(argv if argv is not None else sys.argv[1:])])
     with open(os.path.join(out, "summary.md"), "w") as f:
-        f.write(f"Written by `{command}`.\n")
+        f.write(f"Written by `{command_of(argv)}`.\n")
         for name, table in tables.items():
             f.write(f"\n## {name}\n\n{markdown(table)}\n")
     print(f"wrote {len(tables)} tables and {len(figures)} figures to {out}")

@@ -17,7 +17,7 @@ algorithm without a world model skips the model block and learns on real data on
 
 Each evaluation appends a row to <run_dir>/metrics.csv (columns: mbpo_utils.csv_columns); the
 resolved config is <run_dir>/config.yaml, the checkpoint <run_dir>/checkpoint.pt, and
-<run_dir>/status.json says whether the run is running, finished or failed (sweep_status.py reads it).
+<run_dir>/status.json says whether the run is running, finished or failed (sweep_status.py).
 """
 
 from __future__ import annotations
@@ -30,6 +30,8 @@ import warnings
 import hydra
 import torch
 from algorithms import make_recipe
+from hydra.core.hydra_config import HydraConfig
+from hydra.types import RunMode
 from mbpo_config import ConfigError, validate
 from mbpo_utils import (
     Cadence,
@@ -46,8 +48,6 @@ from mbpo_utils import (
     restore_run_state,
     run_state,
 )
-from hydra.core.hydra_config import HydraConfig
-from hydra.types import RunMode
 from omegaconf import DictConfig
 from run_dir import RunError, RunFiles, RunStatus, load_run_checkpoint, prepare_run_dir, recorded
 from sweep_status import write_job_file

@@ -22,13 +22,11 @@ numbers go to ``latent_tsne.json`` beside the figure.
 from __future__ import annotations
 
 import argparse
-import json
 import os
-import shlex
-import sys
 
 import numpy as np
 import torch
+from figure_files import save_figure, write_summary
 from trained_run import TrainedRun, load_trained_run, state_values
 
 from torchrl_cvae import CVAE
@@ -89,11 +87,15 @@ def analyse(run: TrainedRun, points: int, perplexity: float, seed: int) -> dict:
     if run.model is not None and run.model.shape[0] > 0:
         simulated = run.model[torch.randperm(run.model.shape[0], generator=gen)[:points]]
     z_real, z_model = latent_features(world_model, real, simulated)
-    out |= dict(latent_embedding=tsne(z_real, perplexity, seed), knn_r2_latent=knn_r2(z_real, values, seed))
+    out |= dict(
+        latent_embedding=tsne(z_real, perplexity, seed), knn_r2_latent=knn_r2(z_real, values, seed)
+    )
     if z_model is not None:
         joint = tsne(np.concatenate([z_real, z_model]), perplexity, seed)
         bandwidths = torch.tensor(DEFAULT_MMD_BANDWIDTHS, dtype=torch.float32)
-        mmd2 = mmd_rbf(torch.as_tensor(z_real), torch.as_tensor(z_model), bandwidths, unbiased=False)
+        mmd2 = mmd_rbf(
+            torch.as_tensor(z_real), torch.as_tensor(z_model), bandwidths, unbiased=False
+        )
         out |= dict(joint_embedding=joint, real_points=len(z_real), mmd2_real_vs_model=float(mmd2))
     return out
 
@@ -109,7 +111,10 @@ def plot(results: list[dict], path: str) -> None:
         name = f"{r['algorithm']} @ {r['env_steps']} steps"
         panels = [
             ("state_embedding", f"{name}: states by V(s)\nkNN R²={r['knn_r2_state']:.2f}"),
-            ("latent_embedding", f"latent (encoder means) by V(s)\nkNN R²={r.get('knn_r2_latent', float('nan')):.2f}"),
+            (
+                "latent_embedding",
+                f"latent (encoder means) by V(s)\nkNN R²={r.get('knn_r2_latent', np.nan):.2f}",
+            ),
         ]
         for ax, (key, title) in zip(row, panels):
             if key not in r:  # not a CVAE run: no latent features
@@ -123,16 +128,16 @@ def plot(results: list[dict], path: str) -> None:
             row[2].scatter(*r["joint_embedding"][:n].T, s=3, label="real: encoder", alpha=0.6)
             row[2].scatter(*r["joint_embedding"][n:].T, s=3, label="simulated: prior", alpha=0.6)
             row[2].legend(fontsize=7, markerscale=3)
-            row[2].set_title(f"real vs simulated features\nMMD²={r['mmd2_real_vs_model']:.3f}", fontsize=9)
+            row[2].set_title(
+                f"real vs simulated features\nMMD²={r['mmd2_real_vs_model']:.3f}", fontsize=9
+            )
         else:
             row[2].axis("off")
         for ax in row:
             ax.set_xticks([])
             ax.set_yticks([])
     fig.tight_layout()
-    for ext in ("png", "pdf"):
-        fig.savefig(f"{path}.{ext}", dpi=130)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -154,15 +159,18 @@ def main(argv: list[str] | None = None) -> None:
     plot(results, path)
     import sklearn
 
-    summary = dict(
-        command="python " + shlex.join([sys.argv[0], *(argv if argv is not None else sys.argv[1:])]),
-        tsne=dict(library=f"scikit-learn {sklearn.__version__}", perplexity=args.perplexity,
-                  seed=args.seed, init="pca"),
+    write_summary(
+        path,
+        argv,
+        tsne=dict(
+            library=f"scikit-learn {sklearn.__version__}",
+            perplexity=args.perplexity,
+            seed=args.seed,
+            init="pca",
+        ),
         mmd_bandwidths=list(DEFAULT_MMD_BANDWIDTHS),
         runs=[{k: v for k, v in r.items() if not isinstance(v, np.ndarray)} for r in results],
     )
-    with open(f"{path}.json", "w") as f:
-        json.dump(summary, f, indent=1)
     print(f"wrote {path}.png, .pdf, .json")
 
 

@@ -31,7 +31,12 @@ def main(argv: list[str] | None = None) -> None:
         raise SystemExit(f"no run under {args.paths} has {COLUMN} (a CVAE algorithm's column)")
     os.makedirs(args.out, exist_ok=True)
     written = plot_curves(
-        runs, args.out, baseline=None, value=COLUMN, ylabel="hold-out prior KL (nats)", prefix="prior_kl"
+        runs,
+        args.out,
+        baseline=None,
+        value=COLUMN,
+        ylabel="hold-out prior KL (nats)",
+        prefix="prior_kl",
     )
     print(f"wrote {', '.join(written)}")
 

@@ -18,14 +18,12 @@ from __future__ import annotations
 
 import argparse
 import glob
-import json
 import os
 import re
-import shlex
-import sys
 
 import numpy as np
 import torch
+from figure_files import save_figure, write_summary
 from mbpo_utils import make_env
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 from trained_run import load_trained_run
@@ -96,9 +94,7 @@ def plot(runs: dict[str, list[dict]], path: str) -> None:
         ax.set(title=name, xlabel="fingertip - target, x", ylabel="y", aspect="equal")
         ax.legend(title="env steps", fontsize=7)
     fig.tight_layout()
-    for ext in ("png", "pdf"):
-        fig.savefig(f"{path}.{ext}", dpi=130)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -113,13 +109,15 @@ def main(argv: list[str] | None = None) -> None:
     for run_dir in args.run_dirs:
         name = "/".join(os.path.normpath(run_dir).split(os.sep)[-2:])  # algorithm/seedN
         runs[name] = [
-            episodes(run_dir, ckpt, args.episodes, args.radius) for _, ckpt in kept_checkpoints(run_dir)
+            episodes(run_dir, ckpt, args.episodes, args.radius)
+            for _, ckpt in kept_checkpoints(run_dir)
         ]
     os.makedirs(args.out, exist_ok=True)
     path = os.path.join(args.out, args.name)
     plot(runs, path)
-    summary = dict(
-        command="python " + shlex.join([sys.argv[0], *(argv if argv is not None else sys.argv[1:])]),
+    write_summary(
+        path,
+        argv,
         radius=args.radius,
         episodes=args.episodes,
         runs={
@@ -127,8 +125,6 @@ def main(argv: list[str] | None = None) -> None:
             for name, checkpoints in runs.items()
         },
     )
-    with open(f"{path}.json", "w") as f:
-        json.dump(summary, f, indent=1)
     print(f"wrote {path}.png, .pdf, .json")
 
 

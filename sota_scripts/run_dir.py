@@ -1,7 +1,8 @@
 """The run folder of ``cvae_mbpo.py``: what a fresh start and a resume may find there, and what they write.
 
-A run folder holds ``config.yaml`` (the resolved config), ``metrics.csv`` (one row per evaluation),
-``checkpoint.pt`` and ``status.json`` (running / finished / failed, for sweeps: ``sweep_status.py``). Every refusal here is a :class:`RunError` whose one-line message names the
+A run folder holds ``config.yaml`` (the resolved config), ``metrics.csv`` (one row per
+evaluation), ``checkpoint.pt`` and ``status.json`` (running, finished or failed; read by
+``sweep_status.py``). Every refusal here is a :class:`RunError` whose one-line message names the
 file or the key and says what to do; the script prints it without a traceback. Nothing is written
 before every check has passed, and ``config.yaml`` is replaced atomically, so a kill at any moment
 leaves a folder that can be resumed (or, before the first checkpoint, started anew).
@@ -67,7 +68,7 @@ class RunFiles:
 
 @dataclass(frozen=True)
 class RunStart:
-    """What :func:`prepare_run_dir` decided: start anew, resume, or (``resume=auto``) nothing to do."""
+    """What :func:`prepare_run_dir` decided: start anew, resume, or (resume=auto) nothing to do."""
 
     files: RunFiles
     resume: bool
@@ -92,8 +93,10 @@ def prepare_run_dir(cfg: DictConfig) -> RunStart:
         check_resume_config(load_saved_config(files.config), cfg)
         status = read_status(files.status) or {}
         done = status.get("state") == "finished" and status.get("env_steps", 0) >= cfg.total_frames
-        return RunStart(files, resume=True, finished=True) if done else _write_start(
-            cfg, RunStart(files, resume=True)
+        return (
+            RunStart(files, resume=True, finished=True)
+            if done
+            else _write_start(cfg, RunStart(files, resume=True))
         )
     if cfg.resume:
         if not os.path.isfile(files.checkpoint):  # never run there, or killed before epoch 1

@@ -130,7 +130,9 @@ def format_table(rows: list[RunRow]) -> str:
         ret = "" if r.eval_return is None else f"{r.eval_return:.1f}"
         lines.append((r.run_dir, r.algorithm, r.task, str(r.seed), r.state, progress, ret, r.error))
     widths = [max(len(line[i]) for line in lines) for i in range(len(header) - 1)]
-    out = ["  ".join(c.ljust(w) for c, w in zip(line[:-1], widths)) + "  " + line[-1] for line in lines]
+    out = [
+        "  ".join(c.ljust(w) for c, w in zip(line[:-1], widths)) + "  " + line[-1] for line in lines
+    ]
     counts = {}
     for r in rows:
         counts[r.state] = counts.get(r.state, 0) + 1
@@ -139,7 +141,7 @@ def format_table(rows: list[RunRow]) -> str:
 
 
 def write_job_file(run_dir: str, config_error: str | None = None) -> None:
-    """In a multirun, record this job's run folder (or its config error) for the end-of-sweep table."""
+    """In a multirun, record this job's run folder (or its config error) for the sweep's table."""
     job_dir = HydraConfig.get().runtime.output_dir
     with open(os.path.join(job_dir, JOB_FILE), "w") as f:
         json.dump({"run_dir": run_dir, "config_error": config_error}, f)

@@ -52,9 +52,7 @@ def test_returns_at_fixed_steps(sweep):
     assert len(runs) == 2 * 2 * 3 * 3
     table = aggregate.returns_at(runs, [200]).set_index(["task", "algorithm"])
     row = table.loc[("inverted_pendulum", "cvae_mbpo")]
-    assert (row["mean"], row["min"], row["max"], row.seeds) == (
-        pytest.approx(325 / 3), 30, 150, 3
-    )
+    assert (row["mean"], row["min"], row["max"], row.seeds) == (pytest.approx(325 / 3), 30, 150, 3)
     assert row["std"] == pytest.approx(np.std([150, 145, 30], ddof=1))
 
 

@@ -37,7 +37,9 @@ def runs(tmp_path_factory):
 
 
 def test_a_kept_checkpoint_loads_with_its_data_and_critic(runs):
-    run = load_trained_run(str(runs / "cvae_mbpo" / "seed0"), str(runs / "cvae_mbpo/seed0/checkpoint_100.pt"))
+    run = load_trained_run(
+        str(runs / "cvae_mbpo" / "seed0"), str(runs / "cvae_mbpo/seed0/checkpoint_100.pt")
+    )
     assert run.env_steps == 100 and run.real.shape == (100,) and run.model.shape[0] > 0
     final = load_trained_run(str(runs / "cvae_mbpo" / "seed0"))
     assert final.env_steps == 200 and final.real.shape == (200,)
@@ -58,8 +60,16 @@ def test_knn_r2_is_high_for_a_smooth_value_and_low_for_noise():
 
 def test_tsne_figure_and_numbers(runs, tmp_path):
     plot_latent_tsne.main(
-        [str(runs / "cvae_mbpo/seed0"), str(runs / "ddpg/seed0"), "--out", str(tmp_path),
-         "--points", "60", "--perplexity", "10"]
+        [
+            str(runs / "cvae_mbpo/seed0"),
+            str(runs / "ddpg/seed0"),
+            "--out",
+            str(tmp_path),
+            "--points",
+            "60",
+            "--perplexity",
+            "10",
+        ]
     )
     for ext in ("png", "pdf"):
         assert (tmp_path / f"latent_tsne.{ext}").stat().st_size > 1000
@@ -73,24 +83,37 @@ def test_tsne_figure_and_numbers(runs, tmp_path):
 
 def test_trajectories_from_the_kept_checkpoints(runs, tmp_path):
     plot_reacher_trajectories.main(
-        [str(runs / "cvae_mbpo/seed0"), str(runs / "ddpg/seed0"), "--out", str(tmp_path), "--episodes", "2"]
+        [
+            str(runs / "cvae_mbpo/seed0"),
+            str(runs / "ddpg/seed0"),
+            "--out",
+            str(tmp_path),
+            "--episodes",
+            "2",
+        ]
     )
     summary = json.loads((tmp_path / "reacher_trajectories.json").read_text())
     for name in ("cvae_mbpo/seed0", "ddpg/seed0"):
         checkpoints = summary["runs"][name]
         assert [c["env_steps"] for c in checkpoints] == [100, 200]
-        assert all(len(c["steps_to_radius"]) == 2 and c["final_distance_mean"] > 0 for c in checkpoints)
+        assert all(
+            len(c["steps_to_radius"]) == 2 and c["final_distance_mean"] > 0 for c in checkpoints
+        )
     assert (tmp_path / "reacher_trajectories.png").stat().st_size > 1000
     # the same seed: every panel's episode starts from the same state
     starts = [
-        plot_reacher_trajectories.episodes(str(runs / a / "seed0"), str(runs / a / "seed0/checkpoint_100.pt"), 1, 0.02)["path"][0]
+        plot_reacher_trajectories.episodes(
+            str(runs / a / "seed0"), str(runs / a / "seed0/checkpoint_100.pt"), 1, 0.02
+        )["path"][0]
         for a in ("cvae_mbpo", "ddpg")
     ]
     np.testing.assert_array_equal(*starts)
 
 
 def test_trajectories_need_kept_checkpoints(tmp_path):
-    with pytest.raises(SystemExit, match="has no checkpoint_<steps>.pt: run it with keep_checkpoints_at"):
+    with pytest.raises(
+        SystemExit, match="has no checkpoint_<steps>.pt: run it with keep_checkpoints_at"
+    ):
         plot_reacher_trajectories.kept_checkpoints(str(tmp_path))
 
 

@@ -131,7 +131,9 @@ def test_the_table_tells_finished_failed_killed_and_live_runs(tmp_path):
     write_status(tmp_path / "b", state="failed", env_steps=100, seed=1, pid=1, error="E: x", **base)
     write_status(tmp_path / "c", state="running", env_steps=100, seed=2, pid=gone.pid, **base)
     write_status(tmp_path / "d", state="running", env_steps=0, seed=3, pid=os.getpid(), **base)
-    (tmp_path / "d" / "metrics.csv").write_text("env_steps,eval/return_mean\n100,-12.5\n200,-7.25\n")
+    (tmp_path / "d" / "metrics.csv").write_text(
+        "env_steps,eval/return_mean\n100,-12.5\n200,-7.25\n"
+    )
     rows = sweep_status.rows_of(str(tmp_path))
     assert [r.state for r in rows] == ["finished", "failed", "killed", "running"]
     assert (rows[3].env_steps, rows[3].eval_return) == (200, -7.25)  # the CSV is newer
@@ -155,7 +157,10 @@ def test_sigterm_stops_the_run_as_failed_and_resume_auto_continues_it(tmp_path):
     run = tmp_path / "run"
     args = [*TINY, "total_frames=3000", f"run_dir={run}", "resume=auto"]
     proc = subprocess.Popen(
-        [sys.executable, "sota_scripts/cvae_mbpo.py", *args], cwd=ROOT, stderr=subprocess.PIPE, text=True
+        [sys.executable, "sota_scripts/cvae_mbpo.py", *args],
+        cwd=ROOT,
+        stderr=subprocess.PIPE,
+        text=True,
     )
     while not (run / "checkpoint.pt").exists():  # polls for a file, asserts nothing on time
         assert proc.poll() is None, proc.stderr.read()

@@ -6,7 +6,7 @@ import time
 from collections.abc import Callable
 
 import torch
-from tensordict import TensorDict, TensorDictBase
+from tensordict import TensorDictBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from torchrl_cvae._keys import PREDICTED_OBSERVATION, PREDICTED_REWARD
