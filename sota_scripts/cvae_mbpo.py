@@ -224,7 +224,7 @@ def main(cfg: DictConfig) -> None:
         if not multirun:
             sys.exit(f"config error: {err}")
         print(f"config error: {err}", file=sys.stderr)
-        return write_job_file(str(cfg.get("run_dir", "?")), config_error=str(err))
+        return write_job_file(str(cfg.get("run_dir", "?")), error=f"config error: {err}")
     if multirun:
         write_job_file(cfg.run_dir)
         if cfg.threads is None:  # runs side by side share the cores: one thread each
@@ -235,7 +235,7 @@ def main(cfg: DictConfig) -> None:
         if not multirun:
             sys.exit(f"error: {err}")
         print(f"error: {cfg.run_dir}: {err}", file=sys.stderr)
-        return
+        return write_job_file(cfg.run_dir, error=f"error: {err}".splitlines()[0])
     print(f"results: {os.path.join(run_dir, 'metrics.csv')} (config.yaml, checkpoint.pt beside it)")
 
 

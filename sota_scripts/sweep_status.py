@@ -12,7 +12,8 @@ two checkpoints.
 
 A multirun prints this table for its own runs when it ends (:class:`SweepStatusCallback`, set in
 ``configs/cvae_mbpo.yaml``), and exits non-zero if any run failed: each job leaves ``job.json``
-(its run folder, or the config error that stopped it before it had one) in its Hydra job folder.
+(its run folder, and the error that stopped it before the run could record one: a config error,
+a refused run folder) in its Hydra job folder.
 """
 
 from __future__ import annotations
@@ -108,8 +109,8 @@ def sweep_rows(sweep_dir: str) -> list[RunRow]:
     for job_file in sorted(glob.glob(os.path.join(sweep_dir, "*", JOB_FILE))):
         with open(job_file) as f:
             job = json.load(f)
-        if job.get("config_error"):
-            rows.append(RunRow(job.get("run_dir", "?"), "failed", error=job["config_error"]))
+        if job.get("error"):  # stopped before its run folder could say so
+            rows.append(RunRow(job.get("run_dir", "?"), "failed", error=job["error"]))
         else:
             rows.append(run_row(job["run_dir"]))
     return rows
@@ -140,11 +141,12 @@ def format_table(rows: list[RunRow]) -> str:
     return "\n".join(line.rstrip() for line in out)
 
 
-def write_job_file(run_dir: str, config_error: str | None = None) -> None:
-    """In a multirun, record this job's run folder (or its config error) for the sweep's table."""
+def write_job_file(run_dir: str, error: str | None = None) -> None:
+    """In a multirun, record this job's run folder for the sweep's table, with the error that
+    stopped it before the run could record one (a config error, a refused run folder)."""
     job_dir = HydraConfig.get().runtime.output_dir
     with open(os.path.join(job_dir, JOB_FILE), "w") as f:
-        json.dump({"run_dir": run_dir, "config_error": config_error}, f)
+        json.dump({"run_dir": run_dir, "error": error}, f)
 
 
 class SweepStatusCallback(Callback):

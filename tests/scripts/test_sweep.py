@@ -72,6 +72,14 @@ def test_a_failed_run_does_not_stop_the_sweep_which_then_fails(tmp_path):
     assert "Traceback" not in done.stderr
 
 
+@pytest.mark.slow
+def test_a_refused_run_folder_shows_as_failed_in_the_sweeps_table(tmp_path):
+    assert multirun(tmp_path, "local", "seed=0").returncode == 0
+    done = multirun(tmp_path, "local", "seed=0", "policy.lr=0.1")  # not the saved run's config
+    assert done.returncode == 1
+    assert "failed" in done.stdout and "error: resume: the config differs" in done.stdout
+
+
 def test_resume_auto_starts_resumes_and_skips(tmp_path):
     run = tmp_path / "run"
     cvae_mbpo.train(cfg_of(run, "resume=auto", "total_frames=100"))  # absent: a fresh start
