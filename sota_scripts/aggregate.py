@@ -11,9 +11,11 @@ Reads every run folder under the given paths (``config.yaml`` for task, algorith
   evaluation return over seeds, and the number of seeds.
 * ``steps_to_threshold.csv``: per task with a threshold (default: InvertedPendulum 140, near its
   150-step maximum), the first evaluation step at which each seed's return reached it; seeds that
-  never did are counted (``reached`` = k/n) and make the median ``inf`` when they are half or more.
+  never did are counted (``reached`` = k/n; ``never<=N``: not by its last evaluation, N) and make
+  the median ``inf`` when they are half or more.
 * ``iqm.csv``: per algorithm, the interquartile mean over tasks x seeds of the return at the last
-  step all runs reached, each task's returns min-max normalised over all its runs at that step,
+  step all runs reached (or at fractions of it: ``--iqm-at 0.5 1.0``), each task's returns
+  min-max normalised over all its runs at that step,
   with rliable's stratified-bootstrap 95% interval. Only seeds that every (task, algorithm) pair
   has enter (rliable needs a runs x tasks matrix).
 * ``curves_<task>.png`` and ``.pdf``: mean return against env steps with the min-max band over
@@ -110,10 +112,11 @@ def steps_to_threshold(runs: pd.DataFrame, thresholds: dict[str, float]) -> pd.D
     for (task, algorithm), pair in runs.groupby(["task", "algorithm"]):
         if task not in thresholds:
             continue
-        firsts = {}
+        firsts, ends = {}, {}
         for seed, run in pair.groupby("seed"):
             hit = run[run["return"] >= thresholds[task]].env_steps
             firsts[int(seed)] = float(hit.min()) if len(hit) else math.inf
+            ends[int(seed)] = int(run.env_steps.max())  # "never" means: not by this step
         values = list(firsts.values())
         reached = [v for v in values if math.isfinite(v)]
         out.append(
@@ -125,16 +128,20 @@ def steps_to_threshold(runs: pd.DataFrame, thresholds: dict[str, float]) -> pd.D
                 median_steps=float(np.median(values)),  # inf when half or more never reached it
                 mean_steps_of_reached=float(np.mean(reached)) if reached else math.inf,
                 per_seed=" ".join(
-                    f"{s}:{'never' if math.isinf(v) else int(v)}" for s, v in sorted(firsts.items())
+                    f"{s}:{f'never<={ends[s]}' if math.isinf(v) else int(v)}"
+                    for s, v in sorted(firsts.items())
                 ),
             )
         )
     return pd.DataFrame(out)
 
 
-def normalized_final_scores(runs: pd.DataFrame) -> tuple[dict[str, np.ndarray], list[str], int]:
-    """{algorithm: [seeds x tasks]} of min-max normalised returns at the last common step of
-    each task, over the tasks every algorithm ran and the seeds every pair has; and the tasks."""
+def normalized_scores(
+    runs: pd.DataFrame, fraction: float = 1.0
+) -> tuple[dict[str, np.ndarray], dict[str, int], int]:
+    """{algorithm: [seeds x tasks]} of min-max normalised returns at the last common evaluation
+    step of each task not beyond ``fraction`` of its last common step (1.0: the end), over the
+    tasks every algorithm ran and the seeds every pair has; the step used per task; the seeds."""
     algorithms = sorted(runs.algorithm.unique())
     tasks = sorted(t for t, g in runs.groupby("task") if set(g.algorithm) == set(algorithms))
     seed_sets = [
@@ -144,42 +151,49 @@ def normalized_final_scores(runs: pd.DataFrame) -> tuple[dict[str, np.ndarray], 
     if not tasks or not seeds:
         raise ValueError("IQM needs at least one task that every algorithm ran with common seeds")
     scores = {a: np.zeros((len(seeds), len(tasks))) for a in algorithms}
+    steps = {}
     for j, task in enumerate(tasks):
         of_task = runs[(runs.task == task) & runs.seed.isin(seeds)]
-        step = last_common_step(of_task)
+        last = last_common_step(of_task)
+        per_run = [set(g.env_steps) for _, g in of_task.groupby(["algorithm", "seed"])]
+        step = steps[task] = max(s for s in set.intersection(*per_run) if s <= fraction * last)
         final = of_task[of_task.env_steps == step].set_index(["algorithm", "seed"])["return"]
         lo, hi = final.min(), final.max()
         for a in algorithms:
             values = np.array([final[(a, s)] for s in seeds], dtype=float)
             scores[a][:, j] = (values - lo) / (hi - lo) if hi > lo else np.zeros(len(seeds))
-    return scores, tasks, len(seeds)
+    return scores, steps, len(seeds)
 
 
-def iqm_table(runs: pd.DataFrame, reps: int = 20_000, seed: int = 0) -> pd.DataFrame:
-    """IQM of the normalised final returns with rliable's stratified-bootstrap 95% interval."""
+def iqm_table(
+    runs: pd.DataFrame, fractions: tuple[float, ...] = (1.0,), reps: int = 20_000, seed: int = 0
+) -> pd.DataFrame:
+    """IQM of the normalised returns at each fraction of the runs' length, with rliable's
+    stratified-bootstrap 95% interval."""
     from rliable import library as rly
     from rliable import metrics
 
-    scores, tasks, n_seeds = normalized_final_scores(runs)
-    point, interval = rly.get_interval_estimates(
-        scores,
-        lambda x: np.array([metrics.aggregate_iqm(x)]),
-        reps=reps,
-        random_state=np.random.RandomState(seed),
-    )
-    return pd.DataFrame(
-        [
+    rows = []
+    for fraction in fractions:
+        scores, steps, n_seeds = normalized_scores(runs, fraction)
+        point, interval = rly.get_interval_estimates(
+            scores,
+            lambda x: np.array([metrics.aggregate_iqm(x)]),
+            reps=reps,
+            random_state=np.random.RandomState(seed),
+        )
+        rows += [
             dict(
+                at_steps=" ".join(f"{t}:{s}" for t, s in steps.items()),
                 algorithm=a,
                 iqm=float(point[a][0]),
                 ci_low=float(interval[a][0, 0]),
                 ci_high=float(interval[a][1, 0]),
-                tasks=" ".join(tasks),
                 seeds=n_seeds,
             )
             for a in scores
         ]
-    )
+    return pd.DataFrame(rows)
 
 
 def plot_curves(
@@ -251,6 +265,9 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--threshold", action="append", default=[], help="task=return, repeatable")
     parser.add_argument("--seeds", type=int, nargs="*", default=None, help="only these seeds")
     parser.add_argument("--reps", type=int, default=20_000, help="bootstrap replications")
+    parser.add_argument(
+        "--iqm-at", type=float, nargs="*", default=[1.0], help="fractions of the runs' length"
+    )
     args = parser.parse_args(argv)
     out = args.out or os.path.join(args.paths[0], "aggregate")
     os.makedirs(out, exist_ok=True)
@@ -260,7 +277,7 @@ def main(argv: list[str] | None = None) -> None:
         "steps_to_threshold": steps_to_threshold(runs, _parse_thresholds(args.threshold)),
     }
     try:
-        tables["iqm"] = iqm_table(runs, reps=args.reps)
+        tables["iqm"] = iqm_table(runs, tuple(args.iqm_at), reps=args.reps)
     except ValueError as err:
         print(f"no IQM: {err}", file=sys.stderr)
     for name, table in tables.items():

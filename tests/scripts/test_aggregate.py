@@ -61,7 +61,7 @@ def test_steps_to_threshold_counts_the_seeds_that_never_reach_it(sweep):
     table = aggregate.steps_to_threshold(runs, {"inverted_pendulum": 140.0})
     assert set(table.task) == {"inverted_pendulum"}  # reacher has no threshold
     row = table.set_index("algorithm").loc["cvae_mbpo"]
-    assert row.reached == "2/3" and row.per_seed == "0:100 1:200 2:never"
+    assert row.reached == "2/3" and row.per_seed == "0:100 1:200 2:never<=300"
     assert (row.median_steps, row.mean_steps_of_reached) == (200.0, 150.0)
     sac = table.set_index("algorithm").loc["sac"]
     assert sac.reached == "0/3" and math.isinf(sac.median_steps)
@@ -69,19 +69,23 @@ def test_steps_to_threshold_counts_the_seeds_that_never_reach_it(sweep):
 
 def test_iqm_on_normalised_final_returns_by_hand(sweep):
     runs = aggregate.load_runs([str(sweep)])
-    scores, tasks, seeds = aggregate.normalized_final_scores(runs)
-    assert tasks == ["inverted_pendulum", "reacher"] and seeds == 3
+    scores, steps, seeds = aggregate.normalized_scores(runs)
+    assert steps == {"inverted_pendulum": 300, "reacher": 300} and seeds == 3
     # inverted_pendulum at 300: all runs span 20..150; reacher: -55..-4
     ip = (np.array([150, 150, 60]) - 20) / 130
     re = (np.array([-5, -10, -4]) + 55) / 51
     np.testing.assert_allclose(scores["cvae_mbpo"], np.stack([ip, re], 1))
     table = aggregate.iqm_table(runs, reps=2000).set_index("algorithm")
+    assert (table["at_steps"] == "inverted_pendulum:300 reacher:300").all()
     middle_four = np.sort(np.concatenate([ip, re]))[1:-1]  # 25% cut of 6 values: 1 each side
     assert table.loc["cvae_mbpo", "iqm"] == pytest.approx(middle_four.mean())
     for algorithm in ("cvae_mbpo", "sac"):
         low, iqm, high = table.loc[algorithm, ["ci_low", "iqm", "ci_high"]]
         assert 0 <= low <= iqm <= high <= 1
     assert table.loc["sac", "ci_high"] < table.loc["cvae_mbpo", "ci_low"]
+    halfway, _, _ = aggregate.normalized_scores(runs, fraction=0.5)  # at step 100 (150 is none)
+    ip = (np.array([150, 20, 10]) - 5) / 145
+    np.testing.assert_allclose(halfway["cvae_mbpo"][:, 0], ip)
 
 
 def test_iqm_uses_the_seeds_every_pair_has_and_the_last_step_all_reached(tmp_path):
@@ -90,7 +94,7 @@ def test_iqm_uses_the_seeds_every_pair_has_and_the_last_step_all_reached(tmp_pat
     write_run(tmp_path, "reacher", "b", 0, [0, 0, 0])
     write_run(tmp_path, "reacher", "b", 1, [4, 4, 4])
     write_run(tmp_path, "reacher", "b", 2, [9, 9, 9])  # no seed 2 for a: left out
-    scores, _, seeds = aggregate.normalized_final_scores(aggregate.load_runs([str(tmp_path)]))
+    scores, _, seeds = aggregate.normalized_scores(aggregate.load_runs([str(tmp_path)]))
     assert seeds == 2  # at step 200: a = 2, 2; b = 0, 4
     np.testing.assert_allclose(scores["a"][:, 0], [0.5, 0.5])
     np.testing.assert_allclose(scores["b"][:, 0], [0.0, 1.0])
