@@ -106,7 +106,9 @@ def find_runs(path: str) -> list[str]:
 def sweep_rows(sweep_dir: str) -> list[RunRow]:
     """The rows of one multirun, from the ``job.json`` of each of its Hydra job folders."""
     rows = []
-    for job_file in sorted(glob.glob(os.path.join(sweep_dir, "*", JOB_FILE))):
+    job_files = glob.glob(os.path.join(sweep_dir, "*", JOB_FILE))
+    by_number = lambda path: int(os.path.basename(os.path.dirname(path)))  # noqa: E731  job 10 after 9
+    for job_file in sorted(job_files, key=by_number):
         with open(job_file) as f:
             job = json.load(f)
         if job.get("error"):  # stopped before its run folder could say so
