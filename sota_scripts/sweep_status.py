@@ -2,7 +2,7 @@
 
     python sota_scripts/sweep_status.py                   # every run folder under runs/
     python sota_scripts/sweep_status.py runs/sweeps/<time> # the runs of one multirun
-    python sota_scripts/sweep_status.py results/inverted_pendulum results/reacher
+    python sota_scripts/sweep_status.py results/paper150/inverted_pendulum results/paper150/reacher
 
 A run folder is one with a ``status.json`` (written by ``cvae_mbpo.py``: running, finished or
 failed, with the error). A run whose status says ``running`` but whose process is gone (same host,
