@@ -152,7 +152,13 @@ def write_job_file(run_dir: str, error: str | None = None) -> None:
 
 
 class SweepStatusCallback(Callback):
-    """Prints the sweep's table when a multirun ends; exits 1 if any of its runs failed."""
+    """Prints the sweep's table when a multirun ends; exits 1 if any of its runs failed. The table
+    is of this launch's jobs, also when a re-launch reuses the sweep folder."""
+
+    def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
+        # A re-launch into the same sweep folder: its table is of this launch's jobs only.
+        for stale in glob.glob(os.path.join(str(config.hydra.sweep.dir), "*", JOB_FILE)):
+            os.remove(stale)
 
     def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
         rows = sweep_rows(str(config.hydra.sweep.dir))

@@ -70,14 +70,10 @@ def test_a_failed_run_does_not_stop_the_sweep_which_then_fails(tmp_path):
     assert "2 failed, 2 finished" in done.stdout
     assert "task.init_random_frames=105 must be a multiple of frames_per_batch=10" in done.stdout
     assert "Traceback" not in done.stderr
-
-
-@pytest.mark.slow
-def test_a_refused_run_folder_shows_as_failed_in_the_sweeps_table(tmp_path):
-    assert multirun(tmp_path, "local", "seed=0").returncode == 0
-    done = multirun(tmp_path, "local", "seed=0", "policy.lr=0.1")  # not the saved run's config
-    assert done.returncode == 1
-    assert "failed" in done.stdout and "error: resume: the config differs" in done.stdout
+    # A finished run's folder with another config: refused, and shown as failed in the table.
+    again = multirun(tmp_path, "local", "seed=0", "task.init_random_frames=100", "policy.lr=0.1")
+    assert again.returncode == 1
+    assert "1 failed" in again.stdout and "error: resume: the config differs" in again.stdout
 
 
 def test_resume_auto_starts_resumes_and_skips(tmp_path):
@@ -150,12 +146,13 @@ def test_the_table_tells_finished_failed_killed_and_live_runs(tmp_path):
     assert table.splitlines()[-1] == "1 failed, 1 finished, 1 killed, 1 running"
 
 
-def test_the_status_command_prints_the_table(tmp_path):
+def test_the_status_command_prints_the_table(tmp_path, capsys):
     write_status(tmp_path / "r", state="finished", env_steps=5, seed=0, total_frames=5)
     done = run_script("sweep_status.py", tmp_path)
     assert done.returncode == 0, done.stderr
     assert "finished" in done.stdout and done.stdout.strip().endswith("1 finished")
-    assert "no runs found" in run_script("sweep_status.py", tmp_path / "none").stdout
+    sweep_status.main([str(tmp_path / "none")])
+    assert "no runs found" in capsys.readouterr().out
 
 
 def test_sigterm_stops_the_run_as_failed_and_resume_auto_continues_it(tmp_path):
