@@ -87,13 +87,12 @@ def common_steps(runs: pd.DataFrame) -> list[int]:
     return sorted(steps)
 
 
-def last_common_step(runs: pd.DataFrame) -> int:
-    """The last evaluation step that every run in ``runs`` reached."""
-    per_run = [set(g.env_steps) for _, g in runs.groupby(["algorithm", "seed"])]
-    common = set.intersection(*per_run)
+def steps_all_reached(runs: pd.DataFrame) -> set[int]:
+    """The evaluation steps that every run in ``runs`` reached."""
+    common = set.intersection(*(set(g.env_steps) for _, g in runs.groupby(["algorithm", "seed"])))
     if not common:
         raise ValueError("the runs share no evaluation step")
-    return max(common)
+    return common
 
 
 def returns_at(runs: pd.DataFrame, steps: list[int]) -> pd.DataFrame:
@@ -154,9 +153,8 @@ def normalized_scores(
     steps = {}
     for j, task in enumerate(tasks):
         of_task = runs[(runs.task == task) & runs.seed.isin(seeds)]
-        last = last_common_step(of_task)
-        per_run = [set(g.env_steps) for _, g in of_task.groupby(["algorithm", "seed"])]
-        step = steps[task] = max(s for s in set.intersection(*per_run) if s <= fraction * last)
+        common = steps_all_reached(of_task)
+        step = steps[task] = max(s for s in common if s <= fraction * max(common))
         final = of_task[of_task.env_steps == step].set_index(["algorithm", "seed"])["return"]
         lo, hi = final.min(), final.max()
         for a in algorithms:
