@@ -6,7 +6,9 @@ elites), both trained by this project's trainers (:class:`CVAEModelTrainer`,
 Measured, all in one process so that the ratios compare like with like:
 
 * one training epoch over the training split (batches of 256; the CVAE's three phases separately
-  and summed), through the shared fit loop with its hold-out scoring left out;
+  and summed), through the shared fit loop with its hold-out scoring left out, with each trainer's
+  training loss eager and compiled (``compile=True``; the first epoch, compilation included, is
+  reported apart);
 * one whole model-training round to early stopping (all phases, hold-out scoring included);
 * imagined rollouts of 100,000 start states x 1 step with a SAC policy (``make_sac_actor``) through
   ``branched_rollout``, for the CVAE and the ensemble in its ``"sampled"`` (only the drawn member)
@@ -54,18 +56,14 @@ def sync(device: torch.device) -> None:
         torch.cuda.synchronize(device)
 
 
-def one_epoch(module, optimizer, loss_module, batches, device) -> float:
+def one_epoch(module, optimizer, total_loss, batches, device) -> float:
     """Seconds of one epoch of the shared fit loop (the hold-out score replaced by a constant)."""
-
-    def loss_fn(batch):
-        return sum(v for k, v in loss_module(batch).items() if k.startswith("loss_"))
-
     sync(device)
     start = time.perf_counter()
     fit_with_early_stopping(
         module,
         optimizer,
-        loss_fn,
+        total_loss,
         batches,
         lambda: 0.0,
         max_epochs=1,
@@ -77,7 +75,9 @@ def one_epoch(module, optimizer, loss_module, batches, device) -> float:
 
 
 def epoch_times(cvae_trainer, ens_trainer, train, repeats, device) -> dict[str, dict]:
-    """Median seconds of one epoch per CVAE phase and of the ensemble, on one training split."""
+    """Median seconds of one epoch per CVAE phase and of the ensemble, on one training split,
+    through the trainers' own training losses (compiled if the trainers compile). The warm-up
+    epoch's seconds (``first_epoch_seconds``) include compiling."""
     cvae, ens = cvae_trainer.cvae, ens_trainer.ensemble
     cvae.fit_normalizers(train)
     ens.fit_normalizers(train)
@@ -87,22 +87,29 @@ def epoch_times(cvae_trainer, ens_trainer, train, repeats, device) -> dict[str, 
     shuffled = lambda: (  # noqa: E731  (the CVAE trainer's batches)
         train[i] for i in torch.randperm(train.shape[0], device=device).split(256)
     )
+    phase_optims = dict(
+        elbo=cvae_trainer.elbo_optim, distill=cvae_trainer.distill_optim, nll=cvae_trainer.nll_optim
+    )
     cases = {
-        "cvae_elbo": (cvae, cvae_trainer.elbo_optim, cvae_trainer.elbo_loss, shuffled),
-        "cvae_distill": (cvae, cvae_trainer.distill_optim, cvae_trainer.distill_loss, shuffled),
-        "cvae_nll": (cvae, cvae_trainer.nll_optim, cvae_trainer.nll_loss, shuffled),
-        "ensemble": (
-            ens,
-            ens_trainer.optim,
-            ens_trainer.loss,
-            lambda: (train[i] for i in ens_trainer._epoch_indices()),
-        ),
+        f"cvae_{phase}": (cvae, optim, cvae_trainer.phase_losses[phase], shuffled)
+        for phase, optim in phase_optims.items()
     }
+    cases["ensemble"] = (
+        ens,
+        ens_trainer.optim,
+        ens_trainer.total_loss,
+        lambda: (train[i] for i in ens_trainer._epoch_indices()),
+    )
     out = {}
     for name, (module, optim, loss, batches) in cases.items():
-        one_epoch(module, optim, loss, lambda: [next(iter(batches()))], device)  # warm-up
+        first = one_epoch(module, optim, loss, batches, device)  # warm-up (and compilation)
         seconds = [one_epoch(module, optim, loss, batches, device) for _ in range(repeats)]
-        out[name] = dict(seconds_median=statistics.median(seconds), seconds=seconds)
+        out[name] = dict(
+            seconds_median=statistics.median(seconds),
+            seconds=seconds,
+            first_epoch_seconds=first,
+            compiled=loss.compiled,
+        )
     out["cvae_all_phases"] = dict(
         seconds_median=sum(out[f"cvae_{p}"]["seconds_median"] for p in ("elbo", "distill", "nll"))
     )
@@ -165,14 +172,13 @@ def main() -> None:
     data = collect(args.transitions, seed=0).to(device)
     test = collect(args.test_transitions, seed=1).to(device)
 
-    cvae = CVAE(OBS, ACT).to(device)
-    ens = GaussianEnsemble(OBS, ACT).to(device)
-    cvae_trainer = CVAEModelTrainer(cvae, max_epochs=args.max_epochs)
-    ens_trainer = EnsembleModelTrainer(ens, max_epochs=args.max_epochs)
     n_train = args.transitions - min(int(0.2 * args.transitions), 5000)
-    results: dict[str, dict] = {
-        "train_epoch": epoch_times(cvae_trainer, ens_trainer, data[:n_train], args.repeats, device)
-    }
+    results: dict[str, dict] = {}
+    # Each model's training loss eager and compiled (TotalLoss, inductor), fresh models each time.
+    for key, compile in (("train_epoch", False), ("train_epoch_compiled", True)):
+        cvae_trainer = CVAEModelTrainer(CVAE(OBS, ACT).to(device), compile=compile)
+        ens_trainer = EnsembleModelTrainer(GaussianEnsemble(OBS, ACT).to(device), compile=compile)
+        results[key] = epoch_times(cvae_trainer, ens_trainer, data[:n_train], args.repeats, device)
 
     # Whole rounds, on fresh models and trainers (the epoch timing above trained the others).
     cvae = CVAE(OBS, ACT).to(device)
@@ -187,6 +193,27 @@ def main() -> None:
         rounds[name] = {k: v for k, v in metrics.items() if k.endswith("epochs") or k == "seconds"}
         rounds[name]["holdout"] = {k: v for k, v in metrics.items() if k.startswith("holdout_")}
     results["train_round"] = rounds
+    # The same rounds with compiled training losses, on fresh models. The compiled epochs above
+    # left inductor's on-disk caches warm, so these seconds include tracing but little compiling.
+    results["train_round_compiled"] = {}
+    for name, trainer in (
+        (
+            "cvae",
+            CVAEModelTrainer(CVAE(OBS, ACT).to(device), max_epochs=args.max_epochs, compile=True),
+        ),
+        (
+            "ensemble",
+            EnsembleModelTrainer(
+                GaussianEnsemble(OBS, ACT).to(device), max_epochs=args.max_epochs, compile=True
+            ),
+        ),
+    ):
+        sync(device)
+        metrics = trainer.train(data)
+        sync(device)
+        results["train_round_compiled"][name] = {
+            k: v for k, v in metrics.items() if k.endswith("epochs") or k == "seconds"
+        }
     results["test_quality"] = dict(
         cvae=model_quality(cvae_trainer, test, cvae.target_normalizer),
         ensemble=model_quality(ens_trainer, test, ens.target_normalizer),
@@ -208,10 +235,25 @@ def main() -> None:
     results["rollout_1_step"] = rollout_times(envs, actor, states, args.repeats, device)
 
     epoch, roll = results["train_epoch"], results["rollout_1_step"]
+    compiled = results["train_epoch_compiled"]
+    fastest = {
+        name: min(epoch[name]["seconds_median"], compiled[name]["seconds_median"])
+        for name in ("cvae_elbo", "cvae_all_phases", "ensemble")
+    }
     results["ratios"] = dict(
+        cvae_elbo_over_ensemble_epoch=epoch["cvae_elbo"]["seconds_median"]
+        / epoch["ensemble"]["seconds_median"],
+        cvae_elbo_over_ensemble_epoch_compiled=compiled["cvae_elbo"]["seconds_median"]
+        / compiled["ensemble"]["seconds_median"],
+        # each model on its faster path (eager or compiled)
+        cvae_elbo_over_ensemble_epoch_fastest=fastest["cvae_elbo"] / fastest["ensemble"],
+        cvae_all_phases_over_ensemble_epoch_fastest=fastest["cvae_all_phases"]
+        / fastest["ensemble"],
         ensemble_over_cvae_epoch=epoch["ensemble"]["seconds_median"]
         / epoch["cvae_all_phases"]["seconds_median"],
         ensemble_over_cvae_round=rounds["ensemble"]["seconds"] / rounds["cvae"]["seconds"],
+        cvae_over_ensemble_round_compiled=results["train_round_compiled"]["cvae"]["seconds"]
+        / results["train_round_compiled"]["ensemble"]["seconds"],
         rollout_cvae_over_ensemble_sampled=roll["cvae"]["seconds_median"]
         / roll["ensemble_sampled"]["seconds_median"],
         rollout_all_over_sampled=roll["ensemble_all"]["seconds_median"]
@@ -240,7 +282,9 @@ def main() -> None:
         command=command_line(),
     )
     for name, value in epoch.items():
-        print(f"epoch   {name:20s} {value['seconds_median']:8.3f} s")
+        print(f"epoch   {name:20s} {value['seconds_median']:8.3f} s eager")
+    for name, value in compiled.items():
+        print(f"epoch   {name:20s} {value['seconds_median']:8.3f} s compiled")
     for name, value in rounds.items():
         print(f"round   {name:20s} {value['seconds']:8.1f} s  {value}")
     for name, value in roll.items():

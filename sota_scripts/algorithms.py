@@ -143,6 +143,7 @@ def make_model_trainer(cfg: DictConfig, model_env: LearnedModelEnv) -> ModelTrai
         patience=m.patience,
         min_improvement=m.min_improvement,
         bound_coeff=m.bound_coeff,
+        compile=m.compile,
     )
     if m.name == "cvae":
         return CVAEModelTrainer(

@@ -59,6 +59,7 @@ class _ModelRoundConfig:
     patience: int = MISSING
     min_improvement: float = MISSING
     bound_coeff: float = MISSING
+    compile: bool = MISSING
 
 
 @dataclass

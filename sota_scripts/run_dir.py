@@ -30,9 +30,9 @@ from torchrl_cvae.utils import CorruptCheckpointError, load_checkpoint
 RESUMABLE_KEYS = frozenset(
     {"resume", "total_frames", "progress", "run_dir", "threads", "keep_checkpoints_at"}
 )
-#: Keys added to the config after runs were saved, with the value that means "as before": a saved
-#: run without the key resumes (and loads for figures) as if it had had this value.
-ADDED_KEYS: dict[str, Any] = {"keep_checkpoints_at": []}
+#: Keys (dotted paths) added to the config after runs were saved, with the value that means "as
+#: before": a saved run without the key resumes (and loads for figures) as if it had had it.
+ADDED_KEYS: dict[str, Any] = {"keep_checkpoints_at": [], "model.compile": False}
 
 
 class RunError(RuntimeError):
@@ -242,8 +242,10 @@ def load_saved_config(path: str) -> DictConfig:
     if not isinstance(saved, DictConfig) or len(saved) == 0:
         raise RunError(f"{path} is empty; {what_to_do}.")
     for key, before in ADDED_KEYS.items():
-        if key not in saved:
-            saved[key] = before
+        parent, _, leaf = key.rpartition(".")
+        node = OmegaConf.select(saved, parent) if parent else saved
+        if isinstance(node, DictConfig) and leaf not in node:  # no model group: no model key
+            node[leaf] = before
     return saved
 
 

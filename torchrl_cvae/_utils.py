@@ -27,9 +27,9 @@ def check_tensor(
     """Return ``tensordict[key]`` after checking presence, trailing size, dtype and finiteness.
 
     Raises ``KeyError`` for a missing key and ``ValueError`` for a wrong shape, dtype or a non-finite
-    entry; every message names ``where`` the check ran, the key, and what was expected. With
-    ``nonempty`` (what one entry is, e.g. ``"start state"``), an empty batch raises ``ValueError``
-    too.
+    entry (not while :func:`torch.compile` traces); every message names ``where`` the check ran,
+    the key, and what was expected. With ``nonempty`` (what one entry is, e.g. ``"start
+    state"``), an empty batch raises ``ValueError`` too.
     """
     if key not in tensordict.keys(include_nested=True):
         present = sorted(str(k) for k in tensordict.keys(include_nested=True, leaves_only=True))
@@ -50,7 +50,13 @@ def check_tensor(
         )
     if dtype is not None and value.dtype != dtype:
         raise ValueError(f"{where}: {key!r} must have dtype {dtype}, got {value.dtype}.")
-    if value.is_floating_point() and not torch.isfinite(value).all():
+    # Skipped while torch.compile traces: the data-dependent branch would split the graph (and
+    # sync) at every input; the trainers that compile their losses check all data beforehand.
+    if (
+        value.is_floating_point()
+        and not torch.compiler.is_compiling()
+        and not torch.isfinite(value).all()
+    ):
         bad = int((~torch.isfinite(value)).sum())
         raise ValueError(f"{where}: {key!r} holds {bad} non-finite value(s) (NaN or inf).")
     return value

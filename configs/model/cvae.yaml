@@ -20,3 +20,4 @@ finetune_nll: true            # eq. 9 after distillation
 kl_coeff: 1.0                 # β of eq. 7
 num_samples: 1                # latent samples per transition (n of eqs. 7, 9)
 bound_coeff: 0.01             # MBPO's log-variance bound penalty
+compile: false                # torch.compile the training losses; pays off with many epochs

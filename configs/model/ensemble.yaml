@@ -15,4 +15,5 @@ max_epochs: 100               # per round, with early stopping
 patience: 5                   # epochs without > min_improvement (relative) hold-out gain; MBPO
 min_improvement: 0.01
 bound_coeff: 0.01             # MBPO's log-variance bound penalty
+compile: false                # torch.compile the training loss (README: little gain on CPU)
 bootstrap: true               # each member trains on its own resample of the round's data

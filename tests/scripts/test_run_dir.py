@@ -9,6 +9,7 @@ import pandas as pd
 import pytest
 import torch
 from _helpers import compose_run_config, run_script
+from omegaconf import OmegaConf
 from tensordict import TensorDictBase
 from torchrl.envs.transforms import Transform
 
@@ -251,9 +252,8 @@ def test_checkpoints_kept_at_chosen_env_steps(tmp_path):
 def test_a_run_saved_before_a_key_was_added_resumes(tmp_path):
     run = tmp_path / "run"
     cvae_mbpo.train(cfg_of(run, "total_frames=100"))
-    saved = (run / "config.yaml").read_text()
-    (run / "config.yaml").write_text(
-        "\n".join(line for line in saved.splitlines() if not line.startswith("keep_checkpoints_at"))
-    )
+    saved = OmegaConf.load(run / "config.yaml")
+    del saved["keep_checkpoints_at"], saved.model["compile"]  # a top-level and a nested key
+    OmegaConf.save(saved, run / "config.yaml")
     cvae_mbpo.train(cfg_of(run, "total_frames=200", "resume=true"))
     assert pd.read_csv(run / "metrics.csv")["env_steps"].tolist() == [100, 200]

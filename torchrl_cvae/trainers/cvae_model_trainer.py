@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from typing import Any
 
 import torch
 from tensordict import TensorDictBase
@@ -18,7 +19,7 @@ from torchrl_cvae.trainers.early_stopping import (
     holdout_score,
     holdout_split,
 )
-
+from torchrl_cvae.trainers.total_loss import TotalLoss
 
 #: The keys of :meth:`CVAEModelTrainer.evaluate`.
 EVALUATE_KEYS = (
@@ -66,6 +67,9 @@ class CVAEModelTrainer:
         distill / finetune_nll: run steps 3 / 4. Default: ``True`` / ``True``.
         kl_coeff, num_samples, bound_coeff: passed to the losses.
         early_stopping_metric: ``"mse"`` (default) or ``"loss"``, see above.
+        compile: ``torch.compile`` each phase's training loss (:class:`~torchrl_cvae.trainers.
+            TotalLoss`; ``True`` or a dict of kwargs). Faster epochs after tens of seconds of
+            compiling per phase and process; the hold-out scores stay eager. Default: ``False``.
         progress: show a tqdm bar per phase. Default: ``False``.
 
     Examples:
@@ -97,6 +101,7 @@ class CVAEModelTrainer:
         num_samples: int = 1,
         bound_coeff: float = 0.01,
         early_stopping_metric: str = "mse",
+        compile: bool | dict[str, Any] = False,
         progress: bool = False,
     ) -> None:
         if early_stopping_metric not in ("mse", "loss"):
@@ -127,6 +132,15 @@ class CVAEModelTrainer:
         )
         self.distill_loss = PriorDistillationLoss(cvae)
         self.nll_loss = WorldModelNLLLoss(cvae, num_samples=num_samples, bound_coeff=bound_coeff)
+        #: The loss each phase takes its gradient steps on, by phase name.
+        self.phase_losses = {
+            phase: TotalLoss(loss, compile=compile, what=f"the CVAE's {phase} loss")
+            for phase, loss in (
+                ("elbo", self.elbo_loss),
+                ("distill", self.distill_loss),
+                ("nll", self.nll_loss),
+            )
+        }
         # fused: one kernel per step instead of several per parameter tensor (the CVAE has ~30)
         adam = dict(lr=lr, weight_decay=weight_decay, fused=True)
         self.elbo_optim = torch.optim.Adam(cvae.parameters(), **adam)
@@ -278,14 +292,10 @@ class CVAEModelTrainer:
         phase: str,
     ) -> tuple[float, float]:
         # MBPO's early stopping, shared with the ensemble trainer (trainers/early_stopping.py).
-        def loss_fn(batch: TensorDictBase) -> torch.Tensor:
-            out = loss_module(batch)
-            return sum(v for k, v in out.items() if k.startswith("loss_"))
-
         result = fit_with_early_stopping(
             self.cvae,
             optimizer,
-            loss_fn,
+            self.phase_losses[phase],
             lambda: (
                 train[index]
                 for index in torch.randperm(train.shape[0], device=train.device).split(

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from typing import Any
 
 import torch
 from tensordict import TensorDictBase
@@ -16,6 +17,7 @@ from torchrl_cvae.trainers.early_stopping import (
     holdout_score,
     holdout_split,
 )
+from torchrl_cvae.trainers.total_loss import TotalLoss
 
 # Columns of the per-member statistics (see _member_stats).
 _MSE, _NLL, _OBS_MSE, _REWARD_MSE = range(4)
@@ -56,6 +58,10 @@ class EnsembleModelTrainer:
         weight_decay_coeff: multiplier of the ensemble's per-layer decays. Default: ``1.0``.
         bootstrap: resample each member's data (``False``: every member sees all rows). Default:
             ``True``.
+        compile: ``torch.compile`` the training loss (:class:`~torchrl_cvae.trainers.TotalLoss`;
+            ``True`` or a dict of kwargs). Unlike the CVAE's, the ensemble's batched matmuls
+            gain nothing from it on CPU (``benchmarks/world_model_efficiency.py``). Default:
+            ``False``.
         progress: show a tqdm bar. Default: ``False``.
 
     Examples:
@@ -84,6 +90,7 @@ class EnsembleModelTrainer:
         bound_coeff: float = 0.01,
         weight_decay_coeff: float = 1.0,
         bootstrap: bool = True,
+        compile: bool | dict[str, Any] = False,
         progress: bool = False,
     ) -> None:
         if not isinstance(ensemble, GaussianEnsemble):
@@ -110,6 +117,8 @@ class EnsembleModelTrainer:
         self.loss = EnsembleNLLLoss(
             ensemble, bound_coeff=bound_coeff, weight_decay_coeff=weight_decay_coeff
         )
+        #: The loss the gradient steps are taken on.
+        self.total_loss = TotalLoss(self.loss, compile=compile, what="the ensemble's NLL loss")
         self.optim = torch.optim.Adam(ensemble.parameters(), lr=lr, fused=True)
         self.rounds = 0
         self.nonfinite_steps = 0  # optimiser steps skipped for a non-finite loss, all rounds
@@ -138,14 +147,10 @@ class EnsembleModelTrainer:
                 ens.num_members, n_train
             )
 
-        def loss_fn(batch: TensorDictBase) -> torch.Tensor:
-            out = self.loss(batch)
-            return sum(v for k, v in out.items() if k.startswith("loss_"))
-
         result = fit_with_early_stopping(
             ens,
             self.optim,
-            loss_fn,
+            self.total_loss,
             lambda: (train[index] for index in self._epoch_indices()),
             lambda: holdout_score(lambda chunk: self.loss(chunk)["mse_per_member"], holdout),
             max_epochs=self.max_epochs,

@@ -7,13 +7,14 @@ build their TorchRL loss module, optimiser and (online, target) parameter lists.
 
 from __future__ import annotations
 
-import warnings
 from collections.abc import Sequence
 from typing import Any, ClassVar
 
 import torch
 from tensordict import NestedKey, TensorDictBase
 from torchrl.objectives import LossModule
+
+from torchrl_cvae.trainers.compiled_call import CompiledCall
 
 __all__ = ["GuardedUpdater"]
 
@@ -115,20 +116,17 @@ class GuardedUpdater:
         self._target = [t.data for t in target]
         self.skipped_updates = 0
         self.consecutive_skips = 0
-        self._loss_step = self._compute_loss
-        self._compile_checked = True
-        if compile:
-            # imported here: inductor internals are only needed when compiling
-            from torchrl_cvae.trainers.compile_options import inductor_compile_kwargs
-
-            options = inductor_compile_kwargs(compile if isinstance(compile, dict) else {})
-            self._loss_step = torch.compile(self._compute_loss, **options)
-            self._compile_checked = False  # compilation happens on the first call
+        self._loss_step = CompiledCall(
+            self._compute_loss,
+            compile=compile,
+            what=f"the {self.algorithm} loss",
+            fallback=f"the {self.algorithm} updates run eagerly",
+        )
 
     @property
     def compiled(self) -> bool:
         """Whether the loss runs compiled (``False`` after falling back to eager)."""
-        return self._loss_step != self._compute_loss  # bound methods: compare with ==, not is
+        return self._loss_step.compiled
 
     def _compute_loss(
         self, batch: TensorDictBase
@@ -140,30 +138,6 @@ class GuardedUpdater:
         # the loss wrote the per-sample priority into `batch`; returned so that a compiled call
         # hands it back too (update() copies it to the caller's batch)
         return total, out.detach(), batch.get(self.loss_module.tensor_keys.priority, None)
-
-    def _run_loss(
-        self, batch: TensorDictBase
-    ) -> tuple[torch.Tensor, TensorDictBase, torch.Tensor | None]:
-        if self._compile_checked:
-            return self._loss_step(batch)
-        try:
-            result = self._loss_step(batch)
-        except Exception as err:  # noqa: BLE001 - a compiler failure, or a bad batch:
-            result = self._compute_loss(batch)  # a bad batch raises here, with eager's error
-            root: BaseException = err
-            # BackendCompilerFailed keeps the compiler's own error as inner_exception
-            while (inner := getattr(root, "inner_exception", None) or root.__cause__) is not None:
-                root = inner
-            reason = (str(root).strip().splitlines() or [""])[0]
-            warnings.warn(
-                f"torch.compile of the {self.algorithm} loss failed "
-                f"({type(root).__name__}: {reason}); the {self.algorithm} updates run eagerly.",
-                RuntimeWarning,
-                stacklevel=3,
-            )
-            self._loss_step = self._compute_loss
-        self._compile_checked = True
-        return result
 
     def _metrics(self, out: TensorDictBase) -> TensorDictBase:
         """The :attr:`metric_keys` (detached scalars) from the loss output; subclasses that derive
@@ -181,7 +155,7 @@ class GuardedUpdater:
             A TensorDict of detached scalars: the :attr:`metric_keys` and ``skipped`` (1 when the
             step was skipped as non-finite, else 0).
         """
-        total, out, td_error = self._run_loss(batch.select(*self._in_keys))
+        total, out, td_error = self._loss_step(batch.select(*self._in_keys))
         if td_error is not None:
             batch.set(self.loss_module.tensor_keys.priority, td_error.detach())
         self.optimizer.zero_grad(set_to_none=True)
