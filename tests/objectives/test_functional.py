@@ -5,7 +5,7 @@ import pytest
 import torch
 from torch.distributions import Normal, kl_divergence
 
-from torchrl_cvae.objectives import gaussian_kl, gaussian_nll, mmd_rbf, rbf_kernel
+from torchrl_cvae.objectives import gaussian_kl, gaussian_nll, geometric_js, mmd_rbf, rbf_kernel
 
 
 class TestGaussianKL:
@@ -133,3 +133,19 @@ class TestMMD:
             torch.testing.assert_close(batched, one_by_one)
         with pytest.raises(ValueError, match="at least 2 samples"):
             mmd_rbf(torch.randn(1, 2), torch.randn(4, 2))
+
+
+class TestGeometricJS:
+    def test_hand_computed_and_symmetric(self):
+        # equal scales: the geometric mean sits halfway, each KL is (Δ/2)² / 2
+        value = geometric_js(torch.zeros(1), torch.ones(1), torch.ones(1), torch.ones(1))
+        torch.testing.assert_close(value, torch.tensor(0.125))
+        # equal means, scales 1 and 2: precision of g is (1 + 1/4) / 2
+        var_g = 1 / 0.625
+        kl_p = 0.5 * (1 / var_g - 1 - math.log(1 / var_g))
+        kl_q = 0.5 * (4 / var_g - 1 - math.log(4 / var_g))
+        value = geometric_js(torch.zeros(1), torch.ones(1), torch.zeros(1), torch.full((1,), 2.0))
+        torch.testing.assert_close(value, torch.tensor(0.5 * (kl_p + kl_q)))
+        p = (torch.randn(4, 3), torch.rand(4, 3) + 0.5)
+        q = (torch.randn(4, 3), torch.rand(4, 3) + 0.5)
+        torch.testing.assert_close(geometric_js(*p, *q), geometric_js(*q, *p))  # symmetric

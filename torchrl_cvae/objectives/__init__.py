@@ -6,6 +6,7 @@ from torchrl_cvae.objectives.functional import (
     DEFAULT_MMD_BANDWIDTHS,
     gaussian_kl,
     gaussian_nll,
+    geometric_js,
     mmd_rbf,
     rbf_kernel,
 )
@@ -22,6 +23,7 @@ __all__ = [
     "WorldModelNLLLoss",
     "gaussian_kl",
     "gaussian_nll",
+    "geometric_js",
     "mmd_rbf",
     "rbf_kernel",
 ]

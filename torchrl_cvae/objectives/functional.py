@@ -34,6 +34,33 @@ def gaussian_kl(
     return 0.5 * (var_ratio + mahalanobis - 1.0 - var_ratio.log()).sum(-1)
 
 
+def geometric_js(
+    loc_p: torch.Tensor, scale_p: torch.Tensor, loc_q: torch.Tensor, scale_q: torch.Tensor
+) -> torch.Tensor:
+    """Geometric Jensen-Shannon divergence (skew ½) of diagonal Gaussians, summed over the last dim.
+
+    Nielsen (2019), "On the Jensen-Shannon symmetrization of distances relying on abstract means",
+    arXiv:1904.04017: ``½ KL(p ‖ g) + ½ KL(q ‖ g)`` with ``g`` the normalised geometric mean of
+    ``p`` and ``q``, a Gaussian with precision ``½(1/σ_p² + 1/σ_q²)`` and the precision-weighted
+    mean of the two locations. Symmetric, zero iff ``p = q``. MACURA (Frauenknecht et al., ICML 2024)
+    scores rollouts by its mean over ensemble-member pairs.
+
+    Inputs ``[*batch, d]`` (broadcastable); output ``[*batch]``.
+
+    Examples:
+        >>> loc, scale = torch.zeros(2, 3), torch.ones(2, 3)
+        >>> geometric_js(loc, scale, loc, scale)
+        tensor([0., 0.])
+    """
+    precision_p, precision_q = scale_p.pow(-2), scale_q.pow(-2)
+    precision_g = 0.5 * (precision_p + precision_q)
+    loc_g = 0.5 * (precision_p * loc_p + precision_q * loc_q) / precision_g
+    scale_g = precision_g.rsqrt()
+    kl_p = gaussian_kl(loc_p, scale_p, loc_g, scale_g)
+    kl_q = gaussian_kl(loc_q, scale_q, loc_g, scale_g)
+    return 0.5 * (kl_p + kl_q)
+
+
 def gaussian_nll(value: torch.Tensor, loc: torch.Tensor, scale: torch.Tensor) -> torch.Tensor:
     """−log N(value; loc, scale²) of a diagonal Gaussian, summed over the last dim.
 
