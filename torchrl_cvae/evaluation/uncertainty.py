@@ -29,6 +29,7 @@ units (mixture over the latent draws or the elites), for coverage and NLL of the
 from __future__ import annotations
 
 import itertools
+from collections.abc import Callable
 
 import torch
 from tensordict import TensorDict
@@ -48,7 +49,13 @@ from torchrl_cvae.modules.cvae import (
 from torchrl_cvae.modules.ensemble import GaussianEnsemble
 from torchrl_cvae.objectives.functional import gaussian_kl, geometric_js
 
-__all__ = ["CVAE_SIGNALS", "ENSEMBLE_SIGNALS", "cvae_uncertainty", "ensemble_uncertainty"]
+__all__ = [
+    "CVAE_SIGNALS",
+    "ENSEMBLE_SIGNALS",
+    "cvae_uncertainty",
+    "ensemble_uncertainty",
+    "uncertainty_signal",
+]
 
 #: The signal keys of :func:`cvae_uncertainty`.
 CVAE_SIGNALS = ("decoder_variance", "prior_variance", "latent_spread", "latent_gjs", "encoder_kl")
@@ -113,9 +120,7 @@ def cvae_uncertainty(
     if num_draws < 2:
         raise ValueError(f"num_draws must be >= 2 (the spread needs two draws), got {num_draws}.")
     n = observation.shape[0]
-    td = TensorDict(
-        {cvae.observation_key: observation, cvae.action_key: action}, batch_size=[n]
-    )
+    td = TensorDict({cvae.observation_key: observation, cvae.action_key: action}, batch_size=[n])
     td = cvae.prior(cvae.condition(td))
     prior_loc, prior_scale = td.get(PRIOR_LOC), td.get(PRIOR_SCALE)
     z = prior_loc + prior_scale * torch.randn(num_draws, *prior_loc.shape, device=prior_loc.device)
@@ -176,3 +181,39 @@ def ensemble_uncertainty(
     out = TensorDict(signals, batch_size=[observation.shape[0]])
     out["predictive"] = _predictive(observation, loc, var, ensemble.target_normalizer)
     return out
+
+
+def uncertainty_signal(
+    world_model: CVAE | GaussianEnsemble, signal: str, *, num_draws: int = 8
+) -> Callable[[torch.Tensor, torch.Tensor], torch.Tensor]:
+    """``(observation, action) -> [N]``: one named signal of ``world_model``, for a rollout gate.
+
+    Args:
+        world_model: a :class:`~torchrl_cvae.modules.CVAE` or a
+            :class:`~torchrl_cvae.modules.GaussianEnsemble`.
+        signal: one of its family's signals, :data:`CVAE_SIGNALS` or :data:`ENSEMBLE_SIGNALS`.
+
+    Keyword Args:
+        num_draws: latent draws of the CVAE's signals. Default: ``8``.
+
+    Examples:
+        >>> cvae = CVAE(3, 1, encoder_cells=(8,), prior_cells=(8,), decoder_cells=(8,))
+        >>> score = uncertainty_signal(cvae, "latent_gjs", num_draws=4)
+        >>> score(torch.randn(5, 3), torch.randn(5, 1)).shape
+        torch.Size([5])
+    """
+    if isinstance(world_model, CVAE):
+        names, compute = (
+            CVAE_SIGNALS,
+            lambda o, a: cvae_uncertainty(world_model, o, a, num_draws=num_draws),
+        )
+    elif isinstance(world_model, GaussianEnsemble):
+        names, compute = ENSEMBLE_SIGNALS, lambda o, a: ensemble_uncertainty(world_model, o, a)
+    else:
+        raise TypeError(f"expected a CVAE or a GaussianEnsemble, got {type(world_model).__name__}.")
+    if signal not in names:
+        raise ValueError(
+            f"{type(world_model).__name__} has no uncertainty signal {signal!r}; choose from "
+            f"{list(names)}."
+        )
+    return lambda observation, action: compute(observation, action)[signal]

@@ -1,0 +1,140 @@
+"""Per-sample rollout gates (MACURA, M2AC) and the gated rollout."""
+
+import pytest
+import torch
+from _helpers import make_tiny_cvae
+from tensordict import TensorDict
+from tensordict.nn import TensorDictModule
+from torchrl.data import Bounded, Unbounded
+
+from torchrl_cvae import CVAEWorldModel
+from torchrl_cvae.data import TRANSITION_KEYS, M2ACGate, MACURAGate, gated_rollout
+from torchrl_cvae.evaluation import uncertainty_signal
+
+ALL = torch.ones(6, dtype=torch.bool)
+
+
+class TestMACURAGate:
+    def test_threshold_is_the_running_mean_of_first_step_bars(self):
+        gate = MACURAGate(xi=2.0, zeta=100.0, history=2)  # ζ = 100: the batch maximum
+        assert gate.threshold == float("inf")
+        gate.keep(0, torch.tensor([1.0, 3.0]), ALL[:2])  # bar 6
+        gate.keep(1, torch.tensor([50.0, 1.0]), ALL[:2])  # later steps add no bar
+        assert gate.threshold == 6.0
+        gate.keep(0, torch.tensor([1.0, 5.0]), ALL[:2])  # bar 10
+        assert gate.threshold == 8.0
+        kept = gate.keep(0, torch.tensor([1.0, 1.0]), ALL[:2])  # bar 2; the oldest (6) drops
+        assert gate.threshold == 6.0 and kept.all()
+
+    def test_keeps_only_live_branches_under_the_bar(self):
+        gate = MACURAGate(xi=1.0, zeta=50.0)
+        gate.keep(0, torch.arange(6.0), ALL)  # κ = 2.5
+        alive = torch.tensor([True, False, True, True, True, True])
+        kept = gate.keep(1, torch.tensor([0.0, 0.0, 2.0, 3.0, 9.0, 1.0]), alive)
+        assert kept.tolist() == [True, False, True, False, False, True]
+
+    def test_state_round_trip_and_bad_arguments(self):
+        gate = MACURAGate(xi=1.0, zeta=90.0)
+        gate.keep(0, torch.arange(10.0), torch.ones(10, dtype=torch.bool))
+        other = MACURAGate(xi=1.0, zeta=90.0)
+        other.load_state_dict(gate.state_dict())
+        assert other.threshold == gate.threshold == pytest.approx(8.1)
+        with pytest.raises(ValueError, match="xi must be > 0"):
+            MACURAGate(xi=0.0, zeta=90.0)
+        with pytest.raises(ValueError, match=r"zeta must be in \(0, 100\]"):
+            MACURAGate(xi=1.0, zeta=0.0)
+
+
+class TestM2ACGate:
+    def test_shares(self):
+        gate = M2ACGate(horizon=10)
+        assert gate.share(0) == pytest.approx(10 / 22) and gate.share(9) == pytest.approx(1 / 22)
+        assert M2ACGate(horizon=1).share(0) == 0.5
+
+    def test_keeps_the_most_certain_live_branches(self):
+        alive = torch.tensor([True, True, True, True, False, False])
+        kept = M2ACGate(horizon=1).keep(0, torch.tensor([4.0, 1.0, 3.0, 2.0, 0.0, 0.0]), alive)
+        assert kept.tolist() == [False, True, False, True, False, False]
+        with pytest.raises(ValueError, match="horizon must be >= 1"):
+            M2ACGate(horizon=0)
+
+
+def make_env(termination_fn=None):
+    torch.manual_seed(0)
+    env = CVAEWorldModel(
+        make_tiny_cvae(3, 2),
+        observation_spec=Unbounded(shape=(3,)),
+        action_spec=Bounded(-1.0, 1.0, shape=(2,)),
+        termination_fn=termination_fn,
+    )
+    policy = TensorDictModule(
+        lambda o: torch.tanh(o[..., :2]), in_keys=["observation"], out_keys=["action"]
+    )
+    return env, policy
+
+
+def first_coordinate(observation, action):
+    return observation[:, 0]
+
+
+def test_m2ac_keeps_the_start_states_of_lowest_uncertainty():
+    env, policy = make_env()
+    start = TensorDict(observation=torch.randn(40, 3), batch_size=[40])
+    out, kept = gated_rollout(env, policy, start, 1, M2ACGate(horizon=1), first_coordinate)
+    assert out.shape == (20,) and set(out.keys(True, True)) == set(TRANSITION_KEYS)
+    lowest = start["observation"][start["observation"][:, 0].argsort()[:20]]
+    assert torch.equal(out["observation"].sort(0).values, lowest.sort(0).values)
+    assert kept.tolist() == [0.5]
+
+
+def test_a_wide_bar_keeps_every_step_and_a_narrow_one_none():
+    env, policy = make_env()
+    start = TensorDict(observation=torch.randn(16, 3), batch_size=[16])
+    out, kept = gated_rollout(env, policy, start, 3, MACURAGate(1e9, 100.0), first_coordinate)
+    assert out.shape == (48,) and kept.tolist() == [1.0, 1.0, 1.0]
+    # branch-ordered chaining: each kept step starts where the branch's previous step ended
+    torch.testing.assert_close(out["observation"][16:32], out["next", "observation"][:16])
+    none, kept = gated_rollout(
+        env, policy, start, 3, MACURAGate(1e-9, 1.0), lambda o, a: o[:, 0].abs() + 1.0
+    )
+    assert none.shape == (0,) and kept.tolist() == [0.0, 0.0, 0.0]
+
+
+def test_terminated_branches_stop():
+    env, policy = make_env(lambda o, a, n: n[..., :1] > 0.0)
+    start = TensorDict(observation=torch.randn(64, 3), batch_size=[64])
+    out, kept = gated_rollout(env, policy, start, 4, MACURAGate(1e9, 100.0), first_coordinate)
+    ended = int(out[:64]["next", "terminated"].sum())
+    assert 0 < ended < 64 and kept[1] == pytest.approx((64 - ended) / 64)
+    assert out.shape[0] == round(kept.sum().item() * 64)
+
+
+def test_a_gate_that_revives_branches_is_an_error():
+    class Revive:
+        def keep(self, step, uncertainty, alive):
+            kept = torch.ones_like(alive)
+            if step == 0:
+                kept[: len(kept) // 2] = False  # stops half the branches ...
+            return kept  # ... and brings them back at step 1
+
+    env, policy = make_env()
+    start = TensorDict(observation=torch.randn(4, 3), batch_size=[4])
+    with pytest.raises(RuntimeError, match="Revive kept a branch that had stopped"):
+        gated_rollout(env, policy, start, 2, Revive(), first_coordinate)
+
+
+def test_when_every_branch_terminates_the_rollout_ends():
+    env, policy = make_env(lambda o, a, n: torch.ones_like(n[..., :1], dtype=torch.bool))
+    start = TensorDict(observation=torch.randn(4, 3), batch_size=[4])
+    out, kept = gated_rollout(env, policy, start, 3, MACURAGate(1e9, 100.0), first_coordinate)
+    assert out.shape == (4,) and kept.tolist() == [1.0, 0.0, 0.0]
+
+
+def test_uncertainty_signal_of_the_world_model():
+    env, policy = make_env()
+    score = uncertainty_signal(env.world_model, "latent_spread", num_draws=3)
+    start = TensorDict(observation=torch.randn(10, 3), batch_size=[10])
+    out, kept = gated_rollout(env, policy, start, 2, M2ACGate(horizon=2), score)
+    assert out.shape[0] == round(kept.sum().item() * 10) and kept[0] == pytest.approx(0.3)
+    with pytest.raises(ValueError, match="no uncertainty signal 'gjs'; choose from"):
+        uncertainty_signal(env.world_model, "gjs")
