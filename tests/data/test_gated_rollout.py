@@ -1,4 +1,6 @@
-"""Per-sample rollout gates (MACURA, M2AC) and the gated rollout."""
+"""Per-sample rollout gates (MACURA, M2AC), the gated rollout and the rollout phase."""
+
+import math
 
 import pytest
 import torch
@@ -8,7 +10,13 @@ from tensordict.nn import TensorDictModule
 from torchrl.data import Bounded, Unbounded
 
 from torchrl_cvae import CVAEWorldModel
-from torchrl_cvae.data import TRANSITION_KEYS, M2ACGate, MACURAGate, gated_rollout
+from torchrl_cvae.data import (
+    TRANSITION_KEYS,
+    M2ACGate,
+    MACURAGate,
+    ModelRollout,
+    gated_rollout,
+)
 from torchrl_cvae.evaluation import uncertainty_signal
 
 ALL = torch.ones(6, dtype=torch.bool)
@@ -50,6 +58,8 @@ class TestM2ACGate:
         gate = M2ACGate(horizon=10)
         assert gate.share(0) == pytest.approx(10 / 22) and gate.share(9) == pytest.approx(1 / 22)
         assert M2ACGate(horizon=1).share(0) == 0.5
+        gate.begin(1)  # each rollout sets its own H
+        assert gate.share(0) == 0.5
 
     def test_keeps_the_most_certain_live_branches(self):
         alive = torch.tensor([True, True, True, True, False, False])
@@ -98,6 +108,7 @@ def test_a_wide_bar_keeps_every_step_and_a_narrow_one_none():
         env, policy, start, 3, MACURAGate(1e-9, 1.0), lambda o, a: o[:, 0].abs() + 1.0
     )
     assert none.shape == (0,) and kept.tolist() == [0.0, 0.0, 0.0]
+    assert set(none.keys(True, True)) == set(TRANSITION_KEYS)  # empty, but it extends a buffer
 
 
 def test_terminated_branches_stop():
@@ -111,6 +122,9 @@ def test_terminated_branches_stop():
 
 def test_a_gate_that_revives_branches_is_an_error():
     class Revive:
+        def begin(self, horizon):
+            pass
+
         def keep(self, step, uncertainty, alive):
             kept = torch.ones_like(alive)
             if step == 0:
@@ -138,3 +152,32 @@ def test_uncertainty_signal_of_the_world_model():
     assert out.shape[0] == round(kept.sum().item() * 10) and kept[0] == pytest.approx(0.3)
     with pytest.raises(ValueError, match="no uncertainty signal 'gjs'; choose from"):
         uncertainty_signal(env.world_model, "gjs")
+
+
+class TestModelRollout:
+    def test_without_a_gate_it_is_mbpos_branched_rollout(self):
+        env, policy = make_env()
+        rollout = ModelRollout()
+        start = TensorDict(observation=torch.randn(8, 3), batch_size=[8])
+        fake, metrics = rollout(env, policy, start, 2)
+        assert fake.shape == (16,) and metrics == {} and rollout.metric_keys == ()
+        assert rollout.state_dict() == {}
+
+    def test_gated_metrics_and_state(self):
+        env, policy = make_env()
+        gate = MACURAGate(xi=1.0, zeta=50.0)
+        rollout = ModelRollout(gate, first_coordinate, max_horizon=3)
+        start = TensorDict(observation=torch.randn(40, 3), batch_size=[40])
+        fake, metrics = rollout(env, policy, start, 2)
+        assert set(metrics) == set(rollout.metric_keys)
+        assert metrics["rollout_kept_share"] == pytest.approx(fake.shape[0] / 80)
+        assert metrics["rollout_mean_length"] == pytest.approx(fake.shape[0] / 40)
+        assert metrics["rollout_threshold"] == gate.threshold
+        assert metrics["rollout_kept_step1"] <= 0.6 and math.isnan(metrics["rollout_kept_step3"])
+        restored = ModelRollout(MACURAGate(xi=1.0, zeta=50.0), first_coordinate, max_horizon=3)
+        restored.load_state_dict(rollout.state_dict())
+        assert restored.gate.threshold == gate.threshold
+        with pytest.raises(ValueError, match="horizon 4 exceeds max_horizon=3"):
+            rollout(env, policy, start, 4)
+        with pytest.raises(ValueError, match="a gate needs an uncertainty_fn"):
+            ModelRollout(gate)

@@ -6,11 +6,13 @@ from torchrl_cvae.data.gated_rollout import RolloutGate, gated_rollout
 from torchrl_cvae.data.m2ac_gate import M2ACGate
 from torchrl_cvae.data.macura_gate import MACURAGate
 from torchrl_cvae.data.mixed_batch import TRANSITION_KEYS, sample_mixed, split_batch_size
+from torchrl_cvae.data.model_rollout import ModelRollout
 from torchrl_cvae.data.rollout_schedule import rollout_length
 
 __all__ = [
     "M2ACGate",
     "MACURAGate",
+    "ModelRollout",
     "RolloutGate",
     "TRANSITION_KEYS",
     "branched_rollout",

@@ -29,6 +29,10 @@ UncertaintyFn = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]
 class RolloutGate(Protocol):
     """Decides which live branches go on; stateful gates checkpoint through the state dict."""
 
+    def begin(self, horizon: int) -> None:
+        """Called once before each rollout of ``horizon`` steps."""
+        ...
+
     def keep(self, step: int, uncertainty: torch.Tensor, alive: torch.Tensor) -> torch.Tensor:
         """``[B]`` mask of the branches kept at ``step`` (0-based); a subset of ``alive``."""
         ...
@@ -49,10 +53,11 @@ def gated_rollout(
 ) -> tuple[TensorDictBase, torch.Tensor]:
     """Roll ``policy`` out up to ``horizon`` steps from ``start``, keeping what ``gate`` trusts.
 
-    At each step the policy acts (sampling, as in :func:`~torchrl_cvae.data.branched_rollout`) on
-    the live branches, ``uncertainty_fn`` scores their (s, a), the gate picks the kept ones and
-    only those are stepped through ``model_env``. A branch that is not kept, or whose step
-    terminates, stops; terminated branches are not restarted.
+    After ``gate.begin(horizon)``, at each step the policy acts (sampling, as in
+    :func:`~torchrl_cvae.data.branched_rollout`) on the live branches, ``uncertainty_fn`` scores
+    their (s, a), the gate picks the kept ones and only those are stepped through ``model_env``.
+    A branch that is not kept, or whose step terminates, stops; terminated branches are not
+    restarted.
 
     Returns:
         The kept transitions, a ``[M]`` tensordict with :data:`TRANSITION_KEYS` (``M ≤ B ×
@@ -69,13 +74,14 @@ def gated_rollout(
         >>> policy = TensorDictModule(lambda obs: obs[..., :1].tanh(), in_keys=["observation"],
         ...                           out_keys=["action"])
         >>> start = TensorDict(observation=torch.randn(8, 3), batch_size=[8])
-        >>> out, kept = gated_rollout(env, policy, start, 1, M2ACGate(horizon=1),
+        >>> out, kept = gated_rollout(env, policy, start, 1, M2ACGate(),
         ...                           lambda obs, action: obs.norm(dim=-1))
-        >>> out.shape, kept
-        (torch.Size([4]), tensor([0.5000]))
+        >>> out.shape, kept.tolist()
+        (torch.Size([4]), [0.5])
     """
     if horizon < 1:
         raise ValueError(f"horizon must be >= 1, got {horizon}.")
+    gate.begin(horizon)
     obs = start["observation"].clone()
     num = obs.shape[0]
     alive = torch.ones(num, dtype=torch.bool, device=obs.device)
@@ -91,6 +97,8 @@ def gated_rollout(
             if bool((kept & ~alive).any()):
                 raise RuntimeError(f"{type(gate).__name__} kept a branch that had stopped.")
             if not bool(kept.any()):
+                if not pieces:  # step one row, keep none: the empty result has the keys
+                    pieces.append(model_env.step(td[:1]).select(*TRANSITION_KEYS)[:0])
                 shares.extend([0.0] * (horizon - step))
                 break
             stepped = model_env.step(td[kept[live]])
@@ -103,6 +111,4 @@ def gated_rollout(
             if not bool(alive.any()):
                 shares.extend([0.0] * (horizon - step - 1))
                 break
-    # nothing kept: an empty batch, without keys (no step ran to give them their shapes)
-    transitions = torch.cat(pieces) if pieces else TensorDict(batch_size=[0], device=start.device)
-    return transitions, torch.tensor(shares)
+    return torch.cat(pieces), torch.tensor(shares, dtype=torch.float64)

@@ -18,7 +18,8 @@ class M2ACGate:
     no state.
 
     Args:
-        horizon: H, the rollout length the shares are computed for (>= 1).
+        horizon: H, the rollout length the shares are computed for (>= 1); :meth:`begin` sets it
+            for each rollout. Default: ``1``.
 
     Examples:
         >>> gate = M2ACGate(horizon=1)  # keep the most certain half
@@ -26,7 +27,11 @@ class M2ACGate:
         tensor([False,  True, False,  True])
     """
 
-    def __init__(self, horizon: int) -> None:
+    def __init__(self, horizon: int = 1) -> None:
+        self.begin(horizon)
+
+    def begin(self, horizon: int) -> None:
+        """A rollout of ``horizon`` steps starts: the shares follow its H."""
         if horizon < 1:
             raise ValueError(f"horizon must be >= 1, got {horizon}.")
         self.horizon = horizon

@@ -50,6 +50,9 @@ class MACURAGate:
         """κ, the mean of the past first-step bars (``inf`` before the first rollout)."""
         return sum(self._bars) / len(self._bars) if self._bars else float("inf")
 
+    def begin(self, horizon: int) -> None:
+        """A rollout starts (its length does not change the rule)."""
+
     def keep(self, step: int, uncertainty: torch.Tensor, alive: torch.Tensor) -> torch.Tensor:
         """The branches kept at rollout step ``step`` (0-based): ``alive & (u < κ)``, ``[B]``."""
         if step == 0 and bool(alive.any()):
