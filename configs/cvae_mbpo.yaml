@@ -8,6 +8,7 @@ defaults:
   - adaptation: mmd           # model adaptation (the algorithm picks it, or none)
   - policy: sac               # the policy learner (the algorithm picks it)
   - rollout: default          # branched model rollouts, the model buffer, real_ratio
+  - gate: null               # macura | m2ac: rollouts gated per sample by the model's uncertainty
   - algorithm: cvae_mbpo      # cvae_mbpo | cvae_no_adapt | mbpo | ampo | sac | ddpg
   - optional overrides: ${algorithm}_${task}  # values of one (algorithm, task) pair
   - logger: csv               # csv | wandb

@@ -13,6 +13,7 @@ An algorithm is the combination of the config's parts, not code of its own:
 ``ddpg``           none                          none                 DDPG
 =================  ============================  ===================  ===========
 
+Any model-based algorithm can gate its rollouts per sample (``gate=macura`` or ``gate=m2ac``).
 The loop of ``cvae_mbpo.py`` asks a :class:`Recipe` only whether it has a world model and whether
 it has an adapter; everything else goes through the small contracts of
 :mod:`torchrl_cvae.trainers.protocols`.
@@ -27,10 +28,16 @@ from omegaconf import DictConfig
 from tensordict.nn import TensorDictModuleBase
 from torchrl.envs import EnvBase
 
-from torchrl_cvae import CVAEWorldModel, EnsembleWorldModel
+from torchrl_cvae import CVAE, CVAEWorldModel, EnsembleWorldModel
+from torchrl_cvae.data import M2ACGate, MACURAGate, ModelRollout
 from torchrl_cvae.envs import LearnedModelEnv, get_task, get_termination_fn
-from torchrl_cvae.modules import make_ddpg_actor, make_ddpg_exploration_policy, make_sac_actor
-from torchrl_cvae.modules import make_sac_qvalue
+from torchrl_cvae.evaluation import uncertainty_signal
+from torchrl_cvae.modules import (
+    make_ddpg_actor,
+    make_ddpg_exploration_policy,
+    make_sac_actor,
+    make_sac_qvalue,
+)
 from torchrl_cvae.trainers import (
     CVAEModelTrainer,
     DDPGUpdater,
@@ -53,6 +60,7 @@ class Recipe:
     real_ratio: float = 1.0
     model_env: LearnedModelEnv | None = None
     model_trainer: ModelTrainer | None = None
+    rollout: ModelRollout | None = None
     adapter: Adapter | None = None
     metric_columns: tuple[str, ...] = field(default=())
 
@@ -65,6 +73,8 @@ class Recipe:
         parts: dict[str, object] = dict(updater=self.updater)
         if self.model_env is not None:
             parts.update(world_model=self.model_env.world_model, model_trainer=self.model_trainer)
+        if self.rollout is not None and self.rollout.gate is not None:
+            parts["rollout"] = self.rollout  # a gate's state (MACURA's threshold history)
         if self.adapter is not None:
             parts["adapter"] = self.adapter
         return parts
@@ -84,8 +94,9 @@ def make_recipe(cfg: DictConfig, env: EnvBase, device: torch.device) -> Recipe:
         )
     model_env = make_world_model(cfg, env, device)
     trainer = make_model_trainer(cfg, model_env)
+    rollout = make_rollout(cfg, model_env)
     adapter = make_adapter(cfg, model_env) if cfg.adaptation is not None else None
-    columns += [f"model/{k}" for k in trainer.metric_keys]
+    columns += [f"model/{k}" for k in (*trainer.metric_keys, *rollout.metric_keys)]
     if adapter is not None:
         columns += [f"model/{k}" for k in adapter.metric_keys]
     return Recipe(
@@ -96,6 +107,7 @@ def make_recipe(cfg: DictConfig, env: EnvBase, device: torch.device) -> Recipe:
         real_ratio=cfg.rollout.real_ratio,
         model_env=model_env,
         model_trainer=trainer,
+        rollout=rollout,
         adapter=adapter,
         metric_columns=tuple(columns),
     )
@@ -157,6 +169,21 @@ def make_model_trainer(cfg: DictConfig, model_env: LearnedModelEnv) -> ModelTrai
             **common,
         )
     return EnsembleModelTrainer(model_env.world_model, bootstrap=m.bootstrap, **common)
+
+
+def make_rollout(cfg: DictConfig, model_env: LearnedModelEnv) -> ModelRollout:
+    """MBPO's branched rollouts, or rollouts gated per sample by the model's uncertainty."""
+    g = cfg.gate
+    if g is None:
+        return ModelRollout()
+    world_model = model_env.world_model
+    signal = g.signal or ("latent_gjs" if isinstance(world_model, CVAE) else "gjs")
+    gate = MACURAGate(g.xi, g.zeta, history=g.history) if g.name == "macura" else M2ACGate()
+    return ModelRollout(
+        gate,
+        uncertainty_signal(world_model, signal, num_draws=g.draws),
+        max_horizon=max(cfg.task.rollout_schedule[2:]),
+    )
 
 
 def make_adapter(cfg: DictConfig, model_env: LearnedModelEnv) -> Adapter:

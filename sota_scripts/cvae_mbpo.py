@@ -53,13 +53,7 @@ from run_dir import RunError, RunFiles, RunStatus, load_run_checkpoint, prepare_
 from sweep_status import write_job_file
 from tqdm.auto import tqdm
 
-from torchrl_cvae.data import (
-    TRANSITION_KEYS,
-    branched_rollout,
-    drop_nonfinite,
-    rollout_length,
-    sample_mixed,
-)
+from torchrl_cvae.data import TRANSITION_KEYS, drop_nonfinite, rollout_length, sample_mixed
 from torchrl_cvae.record import MetricsCSV
 from torchrl_cvae.utils import save_checkpoint
 
@@ -149,16 +143,17 @@ def _train(cfg: DictConfig, files: RunFiles, resume: bool, status: RunStatus) ->
             real = real_rb[:]
             with timer("model_train"):
                 loop.model_metrics = recipe.model_trainer.train(real)
-            # Branched rollouts of k steps from real start states -> model buffer (D_model).
+            # Branched rollouts of (at most) k steps from real start states -> model buffer.
             with timer("rollout"):
                 k = rollout_length(epoch, cfg.task.rollout_schedule)
                 starts = real_rb.sample(cfg.rollout.batch_size)
-                fake, dropped = drop_nonfinite(
-                    branched_rollout(recipe.model_env, recipe.policy, starts, k)
+                imagined, rollout_metrics = recipe.rollout(
+                    recipe.model_env, recipe.policy, starts, k
                 )
+                fake, dropped = drop_nonfinite(imagined)
                 loop.nonfinite_predictions += dropped
                 model_rb.extend(fake)
-            loop.model_metrics["rollout_length"] = k
+            loop.model_metrics |= dict(rollout_metrics, rollout_length=k)
             loop.model_rounds += 1
             # Model adaptation: simulated (s, a) features pulled towards real ones.
             if recipe.adapter is not None and cadence.should_adapt(epoch):

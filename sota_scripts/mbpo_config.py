@@ -22,6 +22,7 @@ from omegaconf import MISSING, DictConfig, OmegaConf
 from omegaconf.errors import ConfigKeyError, OmegaConfBaseException
 
 from torchrl_cvae.envs.tasks import TASKS
+from torchrl_cvae.evaluation import CVAE_SIGNALS, ENSEMBLE_SIGNALS
 
 
 class ConfigError(ValueError):
@@ -101,6 +102,26 @@ class MMDConfig:
 
 
 @dataclass
+class _GateConfig:
+    # What both rollout gates' configs hold.
+    name: str = MISSING
+    signal: str | None = MISSING
+    draws: int = MISSING
+
+
+@dataclass
+class MACURAGateConfig(_GateConfig):
+    xi: float = MISSING
+    zeta: float = MISSING
+    history: int = MISSING
+
+
+@dataclass
+class M2ACGateConfig(_GateConfig):
+    pass
+
+
+@dataclass
 class _PolicyConfig:
     # What both policy learners' configs hold.
     name: str = MISSING
@@ -143,6 +164,7 @@ class RunConfig:
     model: Any = None  # typed by model.name: PARTS["model"]; None: model-free
     adaptation: Any = None  # typed by adaptation.name: PARTS["adaptation"]; None: no adaptation
     rollout: RolloutConfig | None = None
+    gate: Any = None  # typed by gate.name: PARTS["gate"]; None: MBPO's ungated rollouts
     logger: LoggerConfig = MISSING
     seed: int = MISSING
     device: str = MISSING
@@ -167,6 +189,7 @@ PARTS: dict[str, dict[str, type]] = {
     "model": {"cvae": CVAEModelConfig, "ensemble": EnsembleModelConfig},
     "policy": {"sac": SACConfig, "ddpg": DDPGConfig},
     "adaptation": {"mmd": MMDConfig},
+    "gate": {"macura": MACURAGateConfig, "m2ac": M2ACGateConfig},
 }
 
 
@@ -236,6 +259,11 @@ def _check_parts(typed: DictConfig) -> None:
             f"model={typed.model and typed.model.name}, rollout="
             f"{'set' if typed.rollout is not None else None}."
         )
+    if typed.gate is not None and not has_model:
+        raise ConfigError(
+            f"gate={typed.gate.name} gates model rollouts; algorithm={typed.algorithm.name} has "
+            "no world model."
+        )
     if typed.adaptation is not None and not has_model:
         raise ConfigError(
             f"adaptation={typed.adaptation.name} needs a world model; algorithm="
@@ -295,6 +323,17 @@ def _check_values(typed: DictConfig) -> None:
                 f"task.rollout_schedule={schedule} must be [epoch_a, epoch_b, k_a, k_b] with "
                 "epoch_a <= epoch_b and k_a, k_b >= 1."
             )
+    gate = typed.gate
+    if gate is not None:
+        signals = CVAE_SIGNALS if model.name == "cvae" else ENSEMBLE_SIGNALS
+        if gate.signal is not None:
+            _choice("gate.signal", gate.signal, set(signals))
+        _at_least("gate.draws", gate.draws, 2)
+    if gate is not None and gate.name == "macura":
+        positive.append("gate.xi")
+        at_least_one.append("gate.history")
+        if not 0.0 < gate.zeta <= 100.0:
+            raise ConfigError(f"gate.zeta={gate.zeta} must be in (0, 100].")
     if model is not None and model.name == "cvae":
         _choice("model.early_stopping_metric", model.early_stopping_metric, {"mse", "loss"})
         at_least_one.append("model.num_samples")

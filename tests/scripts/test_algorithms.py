@@ -16,7 +16,7 @@ sys.path.insert(0, str(ROOT / "sota_scripts"))
 
 import cvae_mbpo  # noqa: E402
 from algorithms import make_recipe  # noqa: E402
-from mbpo_config import validate  # noqa: E402
+from mbpo_config import ConfigError, validate  # noqa: E402
 from mbpo_utils import BASE_COLUMNS, TIME_COLUMNS, make_env  # noqa: E402
 
 from torchrl_cvae.trainers.protocols import Adapter, ModelTrainer, PolicyUpdater  # noqa: E402
@@ -95,3 +95,38 @@ def test_the_loop_has_no_per_algorithm_code():
     }
     assert not literals & names, literals & names
     assert len(Path(cvae_mbpo.__file__).read_text().splitlines()) <= 250
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "algorithm, gate",
+    [("cvae_mbpo", "gate=macura"), ("mbpo", "gate=m2ac"), ("cvae_no_adapt", "gate=m2ac")],
+)
+def test_gated_rollouts_log_what_they_keep_and_resume_exactly(tmp_path, algorithm, gate):
+    # Rollouts of up to k = 3 steps; MACURA's threshold history is checkpointed with the run.
+    gated = (gate, "task.rollout_schedule=[1,15,3,3]")
+    cvae_mbpo.train(cfg_of(algorithm, tmp_path / "full", *gated))
+    cvae_mbpo.train(cfg_of(algorithm, tmp_path / "split", *gated, "total_frames=100"))
+    cvae_mbpo.train(cfg_of(algorithm, tmp_path / "split", *gated, "resume=true"))
+    full, split = csv_without_times(tmp_path / "full"), csv_without_times(tmp_path / "split")
+    pd.testing.assert_frame_equal(full, split)
+    rounds = full[full["model/rounds"] > full["model/rounds"].shift(fill_value=0)]
+    kept = rounds[["model/rollout_kept_step1", "model/rollout_kept_step2"]]
+    assert (kept.to_numpy() <= 1.0).all() and (kept.diff(axis=1).iloc[:, 1] <= 0).all()
+    share = rounds["model/rollout_kept_share"]
+    assert ((share > 0) & (share < 1)).all()  # the gate kept some transitions, not all
+    # masked transitions never reach the model buffer: after the first round it holds exactly
+    # what was kept from the smoke preset's 200 start states
+    first = rounds.iloc[0]
+    assert first["model/buffer_size"] == round(first["model/rollout_mean_length"] * 200)
+    if gate == "gate=macura":
+        assert rounds["model/rollout_threshold"].notna().all()
+
+
+def test_gate_config_errors():
+    with pytest.raises(ConfigError, match="gate=macura gates model rollouts; algorithm=sac"):
+        cfg_of("sac", "run", "gate=macura")
+    with pytest.raises(ConfigError, match=r"gate.signal='gjs' is not allowed"):
+        cfg_of("cvae_mbpo", "run", "gate=m2ac", "gate.signal=gjs")  # an ensemble's signal
+    with pytest.raises(ConfigError, match=r"gate.zeta=0.0 must be in \(0, 100\]"):
+        cfg_of("mbpo", "run", "gate=macura", "gate.zeta=0")
