@@ -25,12 +25,11 @@ error against signal at k = 1) and ``<name>.json`` (the command and settings).
 
 from __future__ import annotations
 
-import argparse
 import os
 
 import torch
 from calibration_scores import predictive_scores, signal_scores
-from figure_files import save_figure, write_summary
+from figure_files import run_figure_parser, save_figure, write_summary
 from tensordict import TensorDict
 from torchrl.envs.utils import ExplorationType, set_exploration_type, step_mdp
 from trained_run import TrainedRun, load_trained_run
@@ -162,10 +161,7 @@ def plot(table, path: str) -> None:
 def main(argv: list[str] | None = None) -> None:
     import pandas as pd
 
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("run_dirs", nargs="+")
-    parser.add_argument("--out", default=".")
-    parser.add_argument("--name", default="calibration")
+    parser = run_figure_parser(__doc__, "calibration")
     parser.add_argument("--starts", type=int, default=500, help="start states per run")
     parser.add_argument("--stride", type=int, default=3, help="real steps between start states")
     parser.add_argument("--horizon", type=int, default=10, help="H: rollout steps scored")

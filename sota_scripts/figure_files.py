@@ -2,10 +2,20 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 import shlex
 import sys
 from typing import Any
+
+
+def run_figure_parser(doc: str, name: str) -> argparse.ArgumentParser:
+    """The arguments of a script that reads run folders and writes ``<out>/<name>.*`` files."""
+    parser = argparse.ArgumentParser(description=doc.splitlines()[0])
+    parser.add_argument("run_dirs", nargs="+")
+    parser.add_argument("--out", default=".", help=f"folder of {name}.{{png,pdf,json}}")
+    parser.add_argument("--name", default=name, help="file name without extension")
+    return parser
 
 
 def command_of(argv: list[str] | None) -> str:

@@ -21,12 +21,11 @@ numbers go to ``latent_tsne.json`` beside the figure.
 
 from __future__ import annotations
 
-import argparse
 import os
 
 import numpy as np
 import torch
-from figure_files import save_figure, write_summary
+from figure_files import run_figure_parser, save_figure, write_summary
 from trained_run import TrainedRun, load_trained_run, state_values
 
 from torchrl_cvae import CVAE
@@ -141,10 +140,7 @@ def plot(results: list[dict], path: str) -> None:
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("run_dirs", nargs="+")
-    parser.add_argument("--out", default=".", help="folder of latent_tsne.{png,pdf,json}")
-    parser.add_argument("--name", default="latent_tsne", help="file name without extension")
+    parser = run_figure_parser(__doc__, "latent_tsne")
     parser.add_argument("--checkpoint-name", default="checkpoint.pt")
     parser.add_argument("--points", type=int, default=2000, help="transitions per run")
     parser.add_argument("--perplexity", type=float, default=30.0)

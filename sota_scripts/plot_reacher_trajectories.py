@@ -16,14 +16,13 @@ episodes that never get there counted.
 
 from __future__ import annotations
 
-import argparse
 import glob
 import os
 import re
 
 import numpy as np
 import torch
-from figure_files import save_figure, write_summary
+from figure_files import run_figure_parser, save_figure, write_summary
 from mbpo_utils import make_env
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 from trained_run import load_trained_run
@@ -98,10 +97,7 @@ def plot(runs: dict[str, list[dict]], path: str) -> None:
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("run_dirs", nargs="+")
-    parser.add_argument("--out", default=".")
-    parser.add_argument("--name", default="reacher_trajectories")
+    parser = run_figure_parser(__doc__, "reacher_trajectories")
     parser.add_argument("--episodes", type=int, default=5, help="per checkpoint, for the numbers")
     parser.add_argument("--radius", type=float, default=0.02, help="'at the target' (metres)")
     args = parser.parse_args(argv)

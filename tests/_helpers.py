@@ -18,6 +18,25 @@ def make_tiny_cvae(obs_dim: int = 3, act_dim: int = 2, **kwargs) -> CVAE:
     return CVAE(obs_dim, act_dim, **cells)
 
 
+def make_tiny_model_env(termination_fn=None):
+    """A tiny ``CVAEWorldModel`` (obs 3, action 2 in [-1, 1]) and a deterministic policy on it."""
+    from tensordict.nn import TensorDictModule
+    from torchrl.data import Bounded, Unbounded
+
+    from torchrl_cvae import CVAEWorldModel
+
+    env = CVAEWorldModel(
+        make_tiny_cvae(3, 2),
+        observation_spec=Unbounded(shape=(3,)),
+        action_spec=Bounded(-1.0, 1.0, shape=(2,)),
+        termination_fn=termination_fn,
+    )
+    policy = TensorDictModule(
+        lambda o: torch.tanh(o[..., :2]), in_keys=["observation"], out_keys=["action"]
+    )
+    return env, policy
+
+
 def make_transitions(batch=(8,), obs_dim: int = 3, act_dim: int = 2) -> TensorDict:
     """Transitions of a fixed linear system s' = s + 0.1 * A a, r = s[0] - |a|² (plus small noise)."""
     batch = torch.Size(batch)

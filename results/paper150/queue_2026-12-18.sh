@@ -22,3 +22,9 @@ python sota_scripts/cvae_mbpo.py -m hydra/launcher=local algorithm=mbpo,cvae_mbp
     resume=auto 'run_dir=results/paper150/${task.name}/${algorithm.name}/seed${seed}' \
     hydra.sweep.dir=results/paper150/sweeps/reacher_seeds12 \
     > results/paper150/sweep_reacher_seeds12.log 2>&1
+# Part 3, from the same worktree, once InvertedPendulum AMPO seed 2 had finished:
+python sota_scripts/cvae_mbpo.py -m hydra/launcher=local hydra.launcher.n_jobs=1 \
+    algorithm=cvae_no_adapt seed=0,1,2 task=reacher total_frames=7500 resume=auto \
+    'run_dir=results/paper150/${task.name}/${algorithm.name}/seed${seed}' \
+    hydra.sweep.dir=results/paper150/sweeps/reacher_cvae_no_adapt \
+    > results/paper150/sweep_reacher_cvae_no_adapt.log 2>&1

@@ -1,11 +1,9 @@
 import pytest
 import torch
-from _helpers import make_tiny_cvae
+from _helpers import make_tiny_model_env
 from tensordict import TensorDict
-from tensordict.nn import TensorDictModule
-from torchrl.data import Bounded, LazyTensorStorage, TensorDictReplayBuffer, Unbounded
+from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 
-from torchrl_cvae import CVAEWorldModel
 from torchrl_cvae.data import (
     TRANSITION_KEYS,
     branched_rollout,
@@ -68,16 +66,7 @@ def test_rollout_length_schedule():
 
 class TestBranchedRollout:
     def make(self, termination_fn=None):
-        env = CVAEWorldModel(
-            make_tiny_cvae(3, 2),
-            observation_spec=Unbounded(shape=(3,)),
-            action_spec=Bounded(-1.0, 1.0, shape=(2,)),
-            termination_fn=termination_fn,
-        )
-        policy = TensorDictModule(
-            lambda o: torch.tanh(o[..., :2]), in_keys=["observation"], out_keys=["action"]
-        )
-        return env, policy
+        return make_tiny_model_env(termination_fn)
 
     def test_shapes_keys_and_flattening(self):
         env, policy = self.make()

@@ -4,12 +4,9 @@ import math
 
 import pytest
 import torch
-from _helpers import make_tiny_cvae
+from _helpers import make_tiny_model_env
 from tensordict import TensorDict
-from tensordict.nn import TensorDictModule
-from torchrl.data import Bounded, Unbounded
 
-from torchrl_cvae import CVAEWorldModel
 from torchrl_cvae.data import (
     TRANSITION_KEYS,
     M2ACGate,
@@ -71,16 +68,7 @@ class TestM2ACGate:
 
 def make_env(termination_fn=None):
     torch.manual_seed(0)
-    env = CVAEWorldModel(
-        make_tiny_cvae(3, 2),
-        observation_spec=Unbounded(shape=(3,)),
-        action_spec=Bounded(-1.0, 1.0, shape=(2,)),
-        termination_fn=termination_fn,
-    )
-    policy = TensorDictModule(
-        lambda o: torch.tanh(o[..., :2]), in_keys=["observation"], out_keys=["action"]
-    )
-    return env, policy
+    return make_tiny_model_env(termination_fn)
 
 
 def first_coordinate(observation, action):
