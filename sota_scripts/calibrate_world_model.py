@@ -12,8 +12,8 @@ For each trained run (its latest ``checkpoint.pt``):
    (:mod:`torchrl_cvae.evaluation`) at the model's (s, a);
 3. the simulator is reset to each start's MuJoCo state and replays the same actions: the true
    next states. The true error of step k is the mean squared error over the state dimensions
-   (real units) of the model's sample (what enters the model buffer); steps after the real
-   episode ended are left out;
+   (real units) of the model's sample (what enters the model buffer; ``predictive_mean_error``
+   is the same for the predictive mean); steps after the real episode ended are left out;
 4. every signal is scored against the error at each k (``calibration_scores``).
 
 ``--train-other`` also trains the other model family (an ensemble for a CVAE run, a CVAE for an
@@ -131,6 +131,8 @@ def score_rollout(rollout: dict, truth: torch.Tensor, valid: torch.Tensor) -> li
             break
         pred = signals[:, k][keep]["predictive"]
         base = dict(k=k + 1, n=int(keep.sum()), error_mean=float(error[keep, k].mean()))
+        # the predictive mean's error: the sample's error less the model's own sampling noise
+        base["predictive_mean_error"] = float((pred["loc"] - truth[keep, k]).pow(2).mean())
         base.update(predictive_scores(truth[keep, k], pred["loc"], pred["scale"]))
         for name in (key for key in signals.keys() if key != "predictive"):
             scores = signal_scores(signals[name][keep, k].numpy(), error[keep, k].numpy())

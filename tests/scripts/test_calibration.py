@@ -71,6 +71,8 @@ def test_a_model_that_knows_its_error_scores_as_calibrated():
     assert (variance["spearman"] > 0.6).all() and (variance["auroc_worst10"] > 0.85).all()
     assert (random["spearman"].abs() < 0.1).all()
     assert (random["auroc_worst10"] - 0.5).abs().max() < 0.1
+    # its sample is its mean
+    np.testing.assert_allclose(rows["predictive_mean_error"], rows["error_mean"], rtol=1e-6)
     assert rows["coverage_1sigma"].sub(0.683).abs().max() < 0.03
     assert rows["coverage_2sigma"].sub(0.954).abs().max() < 0.02
 
