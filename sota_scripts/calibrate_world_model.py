@@ -19,8 +19,9 @@ For each trained run (its latest ``checkpoint.pt``):
 ``--train-other`` also trains the other model family (an ensemble for a CVAE run, a CVAE for an
 ensemble run) on the run's real buffer with the library's default sizes and trainer, and scores it
 on the same start states, so that the CVAE's signals meet the ensemble's references. Written:
-``<name>.csv`` (run × model × signal × k), ``<name>.png/.pdf`` (Spearman and AUROC against k, and
-error against signal at k = 1) and ``<name>.json`` (the command and settings).
+``<name>.csv`` (run × model × signal × k), ``<name>.png/.pdf`` (Spearman and AUROC against k),
+``<name>_scatter.png/.pdf`` (true error against each signal at k = 1 and k = H) and
+``<name>.json`` (the command and settings).
 """
 
 from __future__ import annotations
@@ -160,6 +161,29 @@ def plot(table, path: str) -> None:
     save_figure(fig, path)
 
 
+def plot_scatter(points: dict, path: str) -> None:
+    """True error against each signal, per sample, at k = 1 and k = H: one panel per signal."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    cols = 4
+    rows = -(-len(points) // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(3.2 * cols, 3.0 * rows), squeeze=False)
+    for ax, ((task, model, signal), by_k) in zip(axes.flat, points.items()):
+        for k, (values, errors) in by_k.items():
+            ax.scatter(values, errors, s=3, alpha=0.4, label=f"k = {k}")
+        ax.set(xscale="log", yscale="log", title=f"{task}: {model} {signal}", xlabel="signal")
+        ax.set_ylabel("true squared error")
+        ax.title.set_fontsize(8)
+        ax.legend(fontsize=6, markerscale=3)
+    for ax in axes.flat[len(points) :]:
+        ax.axis("off")
+    fig.tight_layout()
+    save_figure(fig, path)
+
+
 def main(argv: list[str] | None = None) -> None:
     import pandas as pd
 
@@ -175,7 +199,7 @@ def main(argv: list[str] | None = None) -> None:
     for name, least in (("starts", 10), ("stride", 1), ("horizon", 1), ("draws", 2)):
         if getattr(args, name) < least:
             parser.error(f"--{name} must be at least {least}, got {getattr(args, name)}")
-    rows = []
+    rows, points = [], {}
     for run_dir in args.run_dirs:
         torch.manual_seed(args.seed)
         run = load_trained_run(run_dir)
@@ -189,8 +213,14 @@ def main(argv: list[str] | None = None) -> None:
         for model in models:
             rollout = model_rollout(model, run.recipe.policy, starts, args.horizon, args.draws)
             truth, valid = replay(run, snapshots, rollout["actions"])
+            family = "cvae" if isinstance(model, CVAE) else "ensemble"
+            error = (rollout["predicted"] - truth).pow(2).mean(-1)
+            for name in (key for key in rollout["signals"].keys() if key != "predictive"):
+                points[(run.cfg.task.name, family, name)] = {
+                    k + 1: (rollout["signals"][name][valid[:, k], k], error[valid[:, k], k])
+                    for k in sorted({0, args.horizon - 1})
+                }
             for row in score_rollout(rollout, truth, valid):
-                family = "cvae" if isinstance(model, CVAE) else "ensemble"
                 trained = "run" if model is models[0] else "trained_on_run_data"
                 rows.append(dict(run=run_dir, task=run.cfg.task.name, model=family, **row))
                 rows[-1]["model_source"] = trained
@@ -200,6 +230,7 @@ def main(argv: list[str] | None = None) -> None:
     path = os.path.join(args.out, args.name)
     table.to_csv(f"{path}.csv", index=False, float_format="%.4g")
     plot(table, path)
+    plot_scatter(points, f"{path}_scatter")
     write_summary(path, argv, **{k: v for k, v in vars(args).items() if k != "run_dirs"})
     print(table[table.k == 1].to_string(index=False, float_format=lambda v: f"{v:.3g}"))
     print(f"wrote {path}.csv, .png, .pdf, .json")

@@ -118,7 +118,8 @@ def test_the_command_scores_both_families_on_a_run(run_dir, tmp_path):
     assert set(table.loc[table.model == "ensemble", "signal"]) == {
         "disagreement", "gjs", "aleatoric_variance"
     }
-    assert (tmp_path / "calibration.png").exists() and (tmp_path / "calibration.json").exists()
+    for name in ("calibration.png", "calibration_scatter.png", "calibration.json"):
+        assert (tmp_path / name).exists(), name
 
 
 def test_bad_arguments_and_model_free_runs_are_refused(tmp_path, capsys):
