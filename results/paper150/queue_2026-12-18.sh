@@ -22,9 +22,15 @@ python sota_scripts/cvae_mbpo.py -m hydra/launcher=local algorithm=mbpo,cvae_mbp
     resume=auto 'run_dir=results/paper150/${task.name}/${algorithm.name}/seed${seed}' \
     hydra.sweep.dir=results/paper150/sweeps/reacher_seeds12 \
     > results/paper150/sweep_reacher_seeds12.log 2>&1
-# Part 3, from the same worktree, once InvertedPendulum AMPO seed 2 had finished:
-python sota_scripts/cvae_mbpo.py -m hydra/launcher=local hydra.launcher.n_jobs=1 \
-    algorithm=cvae_no_adapt seed=0,1,2 task=reacher total_frames=7500 resume=auto \
-    'run_dir=results/paper150/${task.name}/${algorithm.name}/seed${seed}' \
-    hydra.sweep.dir=results/paper150/sweeps/reacher_cvae_no_adapt \
-    > results/paper150/sweep_reacher_cvae_no_adapt.log 2>&1
+# Part 3: at 02:01 the Reacher sweep above was stopped (kill -9), its MBPO runs at 6,000 env steps:
+# at that pace the six runs could not finish within the session. The budget of seeds 1 and 2
+# became 6,500 env steps; the MBPO runs resumed exactly from their kept checkpoint_6000.pt,
+# copied to checkpoint.pt (their last regular checkpoint was at 4,000), the others started anew:
+for s in 1 2; do
+    cp results/paper150/reacher/mbpo/seed$s/checkpoint_6000.pt results/paper150/reacher/mbpo/seed$s/checkpoint.pt
+done
+python sota_scripts/cvae_mbpo.py -m hydra/launcher=local algorithm=mbpo,cvae_mbpo,sac \
+    seed=1,2 task=reacher total_frames=6500 'keep_checkpoints_at=[5500,6000,6500]' \
+    resume=auto 'run_dir=results/paper150/${task.name}/${algorithm.name}/seed${seed}' \
+    hydra.sweep.dir=results/paper150/sweeps/reacher_seeds12_6500 \
+    > results/paper150/sweep_reacher_seeds12_6500.log 2>&1
