@@ -3,7 +3,7 @@
     python sota_scripts/plot_reacher_trajectories.py results/paper150/reacher/mbpo/seed0 \
         results/paper150/reacher/cvae_mbpo/seed0 --out results/paper150/figures
 
-One panel per run: for each checkpoint the run kept (``keep_checkpoints_at``, files
+One panel per run (three a row): for each checkpoint the run kept (``keep_checkpoints_at``, files
 ``checkpoint_<steps>.pt``), the fingertip's path relative to the target (Reacher-v5's observation
 [8:10]) over one deterministic episode, one colour per training time, the same colour for the same
 time in every panel, the target at the origin. Every panel's episode starts from the same state:
@@ -84,8 +84,12 @@ def plot(runs: dict[str, list[dict]], path: str) -> None:
 
     times = sorted({c["env_steps"] for checkpoints in runs.values() for c in checkpoints})
     colours = dict(zip(times, plt.cm.plasma(np.linspace(0.0, 0.85, len(times)))))
-    fig, axes = plt.subplots(1, len(runs), figsize=(4.2 * len(runs), 4.0), squeeze=False)
-    for ax, (name, checkpoints) in zip(axes[0], runs.items()):
+    cols = min(3, len(runs))  # three panels a row: one row per seed for three algorithms
+    rows = -(-len(runs) // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 4.0 * rows), squeeze=False)
+    for ax in axes.flat[len(runs) :]:
+        ax.axis("off")
+    for ax, (name, checkpoints) in zip(axes.flat, runs.items()):
         for c in checkpoints:
             ax.plot(*c["path"].T, color=colours[c["env_steps"]], lw=1.2, label=f"{c['env_steps']}")
             ax.plot(*c["path"][0], "o", color=colours[c["env_steps"]], ms=3)
