@@ -3,7 +3,7 @@
     python sota_scripts/aggregate.py results/paper150 --out results/paper150/aggregate
     python sota_scripts/aggregate.py runs/ --steps 2500 5000 --threshold reacher=-20 --seeds 0 1 2
 
-Reads every run folder under the given paths (``config.yaml`` for task, algorithm and seed;
+Reads every run folder under the given paths (``config.yaml`` for task, algorithm, gate and seed;
 ``metrics.csv`` for the evaluation returns) and writes into ``--out``:
 
 * ``returns_at_steps.csv``: per task, algorithm and env step of ``--steps`` (default: every
@@ -41,6 +41,13 @@ DEFAULT_THRESHOLDS = {"inverted_pendulum": 140.0}
 RETURN = "eval/return_mean"
 
 
+def run_label(cfg) -> str:
+    """The method a run's config names: its algorithm, and its rollout gate when it has one
+    (``cvae_mbpo+macura``), so gated and ungated runs of one algorithm stay apart."""
+    gate = cfg.get("gate")
+    return cfg.algorithm.name if gate is None else f"{cfg.algorithm.name}+{gate.name}"
+
+
 def load_runs(
     paths: list[str], seeds: list[int] | None = None, columns: tuple[str, ...] = ()
 ) -> pd.DataFrame:
@@ -62,7 +69,7 @@ def load_runs(
             rows = rows.rename(columns={RETURN: "return"})
             frames.append(
                 rows.assign(
-                    task=cfg.task.name, algorithm=cfg.algorithm.name, seed=cfg.seed, run_dir=run_dir
+                    task=cfg.task.name, algorithm=run_label(cfg), seed=cfg.seed, run_dir=run_dir
                 )
             )
     if not frames:

@@ -27,11 +27,13 @@ RETURNS = {
 }
 
 
-def write_run(root, task, algorithm, seed, returns, steps=(100, 200, 300)):
-    run = root / task / algorithm / f"seed{seed}"
+def write_run(root, task, algorithm, seed, returns, steps=(100, 200, 300), gate=None):
+    run = root / task / (algorithm if gate is None else f"{algorithm}_{gate}") / f"seed{seed}"
     run.mkdir(parents=True)
+    gate_yaml = "null" if gate is None else f"\n  name: {gate}"
     (run / "config.yaml").write_text(
         f"seed: {seed}\ntask:\n  name: {task}\nalgorithm:\n  name: {algorithm}\n"
+        f"gate: {gate_yaml}\n"
     )
     pd.DataFrame({"env_steps": steps[: len(returns)], "eval/return_mean": returns}).assign(
         epoch=1
@@ -105,6 +107,13 @@ def test_the_same_seed_twice_is_refused(tmp_path):
     write_run(tmp_path / "y", "reacher", "a", 0, [1])
     with pytest.raises(SystemExit, match="reacher/a seed 0 appears in more than one run folder"):
         aggregate.load_runs([str(tmp_path)])
+
+
+def test_a_gated_run_is_its_own_method(tmp_path):
+    write_run(tmp_path, "reacher", "a", 0, [1])
+    write_run(tmp_path, "reacher", "a", 0, [2], gate="macura")
+    runs = aggregate.load_runs([str(tmp_path)])
+    assert dict(zip(runs.algorithm, runs["return"])) == {"a": 1, "a+macura": 2}
 
 
 def test_the_command_writes_tables_figures_and_summary(sweep, tmp_path):

@@ -249,6 +249,16 @@ def test_checkpoints_kept_at_chosen_env_steps(tmp_path):
         cfg_of(run, "keep_checkpoints_at=[65]")
 
 
+def test_a_run_resumes_exactly_from_a_kept_checkpoint(tmp_path, uninterrupted):
+    """A kept checkpoint copied over checkpoint.pt rewinds the run to its step (the README's
+    recipe for re-running the end of a run with a smaller total_frames)."""
+    run = tmp_path / "run"
+    cvae_mbpo.train(cfg_of(run, "keep_checkpoints_at=[100]"))
+    shutil.copy(run / "checkpoint_100.pt", run / "checkpoint.pt")
+    cvae_mbpo.train(cfg_of(run, "keep_checkpoints_at=[100]", "resume=true"))
+    pd.testing.assert_frame_equal(csv_without_times(run), uninterrupted)
+
+
 def test_a_run_saved_before_a_key_was_added_resumes(tmp_path):
     run = tmp_path / "run"
     cvae_mbpo.train(cfg_of(run, "total_frames=100"))
