@@ -18,9 +18,12 @@ Reads every run folder under the given paths (``config.yaml`` for task, algorith
   min-max normalised over all its runs at that step,
   with rliable's stratified-bootstrap 95% interval. Only seeds that every (task, algorithm) pair
   has enter (rliable needs a runs x tasks matrix).
+* ``costs.csv``: per task and algorithm, up to the last step all its seeds reached: wall time
+  (mean, min, max over seeds), seconds in model rollouts, and a rollout gate's kept share and
+  mean branch length.
 * ``curves_<task>.png`` and ``.pdf``: mean return against env steps with the min-max band over
   seeds, one line per algorithm, SAC's final return (mean over seeds) as a dashed line.
-* ``summary.md``: the three tables and the command.
+* ``summary.md``: the tables and the command.
 """
 
 from __future__ import annotations
@@ -109,6 +112,45 @@ def returns_at(runs: pd.DataFrame, steps: list[int]) -> pd.DataFrame:
         ["mean", "std", "min", "max", "count"]
     )
     return table.rename(columns={"count": "seeds"}).reset_index()
+
+
+#: The CSV columns :func:`run_costs` reads (NaN where a run has none: a model-free run has no
+#: rollouts, an ungated one no kept share before the gates existed).
+COST_COLUMNS = {
+    "wall_time": "wall_time",
+    "rollout_seconds": "time/rollout",
+    "kept_share": "model/rollout_kept_share",
+    "mean_length": "model/rollout_mean_length",
+}
+
+
+def run_costs(runs: pd.DataFrame) -> pd.DataFrame:
+    """Per (task, algorithm), up to the last env step that all its seeds reached: the wall time
+    in seconds (mean, min, max over seeds), the seconds spent in model rollouts (mean), and the
+    share of model transitions a rollout gate kept and the mean kept branch length, averaged over
+    each run's rows and then over seeds (NaN without rollouts)."""
+    out = []
+    for (task, algorithm), pair in runs.groupby(["task", "algorithm"]):
+        step = min(int(run.env_steps.max()) for _, run in pair.groupby("seed"))
+        per_seed = pair[pair.env_steps <= step].groupby("seed")
+        wall = per_seed[COST_COLUMNS["wall_time"]].max()  # the CSV's wall time is cumulative
+        out.append(
+            dict(
+                task=task,
+                algorithm=algorithm,
+                seeds=len(wall),
+                env_steps=step,
+                wall_time_mean=wall.mean(),
+                wall_time_min=wall.min(),
+                wall_time_max=wall.max(),
+                rollout_seconds_mean=per_seed[COST_COLUMNS["rollout_seconds"]]
+                .sum(min_count=1)
+                .mean(),
+                kept_share_mean=per_seed[COST_COLUMNS["kept_share"]].mean().mean(),
+                mean_length_mean=per_seed[COST_COLUMNS["mean_length"]].mean().mean(),
+            )
+        )
+    return pd.DataFrame(out)
 
 
 def steps_to_threshold(runs: pd.DataFrame, thresholds: dict[str, float]) -> pd.DataFrame:
@@ -276,10 +318,11 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     out = args.out or os.path.join(args.paths[0], "aggregate")
     os.makedirs(out, exist_ok=True)
-    runs = load_runs(args.paths, args.seeds)
+    runs = load_runs(args.paths, args.seeds, columns=tuple(COST_COLUMNS.values()))
     tables = {
         "returns_at_steps": returns_at(runs, args.steps or common_steps(runs)),
         "steps_to_threshold": steps_to_threshold(runs, _parse_thresholds(args.threshold)),
+        "costs": run_costs(runs),
     }
     try:
         tables["iqm"] = iqm_table(runs, tuple(args.iqm_at), reps=args.reps)

@@ -27,17 +27,16 @@ RETURNS = {
 }
 
 
-def write_run(root, task, algorithm, seed, returns, steps=(100, 200, 300), gate=None):
+def write_run(root, task, algorithm, seed, returns, steps=(100, 200, 300), gate=None, **columns):
     run = root / task / (algorithm if gate is None else f"{algorithm}_{gate}") / f"seed{seed}"
     run.mkdir(parents=True)
     gate_yaml = "null" if gate is None else f"\n  name: {gate}"
     (run / "config.yaml").write_text(
-        f"seed: {seed}\ntask:\n  name: {task}\nalgorithm:\n  name: {algorithm}\n"
-        f"gate: {gate_yaml}\n"
+        f"seed: {seed}\ntask:\n  name: {task}\nalgorithm:\n  name: {algorithm}\ngate: {gate_yaml}\n"
     )
-    pd.DataFrame({"env_steps": steps[: len(returns)], "eval/return_mean": returns}).assign(
-        epoch=1
-    ).to_csv(run / "metrics.csv", index=False)
+    pd.DataFrame(
+        {"env_steps": steps[: len(returns)], "eval/return_mean": returns, **columns}
+    ).assign(epoch=1).to_csv(run / "metrics.csv", index=False)
 
 
 @pytest.fixture
@@ -116,11 +115,44 @@ def test_a_gated_run_is_its_own_method(tmp_path):
     assert dict(zip(runs.algorithm, runs["return"])) == {"a": 1, "a+macura": 2}
 
 
+def test_costs_up_to_the_last_step_all_seeds_reached(tmp_path):
+    seed0 = {
+        "wall_time": [10, 20, 30],
+        "time/rollout": [1.0, 1.0, 5.0],
+        "model/rollout_kept_share": [0.5, 0.3, 0.1],
+        "model/rollout_mean_length": [2.0, 4.0, 6.0],
+    }
+    seed1 = {
+        "wall_time": [14, 28],
+        "time/rollout": [2.0, 2.0],
+        "model/rollout_kept_share": [0.2, 0.4],
+        "model/rollout_mean_length": [1.0, 3.0],
+    }
+    write_run(tmp_path, "ip", "a", 0, [1, 2, 3], gate="macura", **seed0)
+    write_run(tmp_path, "ip", "a", 1, [1, 2], gate="macura", **seed1)
+    write_run(tmp_path, "ip", "sac", 0, [1, 2, 3], wall_time=[1, 2, 3])
+    runs = aggregate.load_runs([str(tmp_path)], columns=tuple(aggregate.COST_COLUMNS.values()))
+    costs = aggregate.run_costs(runs).set_index("algorithm")
+    gated_row, sac = costs.loc["a+macura"], costs.loc["sac"]
+    assert (gated_row.seeds, gated_row.env_steps) == (2, 200)  # seed 1 stopped at 200
+    assert (gated_row.wall_time_mean, gated_row.wall_time_min, gated_row.wall_time_max) == (
+        24.0,
+        20,
+        28,
+    )
+    assert gated_row.rollout_seconds_mean == pytest.approx((2.0 + 4.0) / 2)
+    assert gated_row.kept_share_mean == pytest.approx((0.4 + 0.3) / 2)
+    assert gated_row.mean_length_mean == pytest.approx((3.0 + 2.0) / 2)
+    assert sac.wall_time_mean == 3 and math.isnan(sac.rollout_seconds_mean)
+    assert math.isnan(sac.kept_share_mean)
+
+
 def test_the_command_writes_tables_figures_and_summary(sweep, tmp_path):
     out = tmp_path / "out"
     done = run_script("aggregate.py", sweep, "--out", out, "--reps", "500")
     assert done.returncode == 0, done.stderr
-    for name in ("returns_at_steps.csv", "steps_to_threshold.csv", "iqm.csv", "summary.md"):
+    names = ("returns_at_steps.csv", "steps_to_threshold.csv", "iqm.csv", "costs.csv")
+    for name in (*names, "summary.md"):
         assert (out / name).stat().st_size > 0
     for task in RETURNS:
         for ext in ("png", "pdf"):
