@@ -105,6 +105,7 @@ def _train(cfg: DictConfig, files: RunFiles, resume: bool, status: RunStatus) ->
     )
     if resume:
         restore_run_state(load_run_checkpoint(files.checkpoint), loop=loop, **checkpointed)
+        status.write("running", env_steps=loop.env_steps)  # where it resumed, not 0
     batch_size = cfg.policy.batch_size
 
     def save() -> None:

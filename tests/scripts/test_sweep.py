@@ -90,6 +90,19 @@ def test_resume_auto_starts_resumes_and_skips(tmp_path):
         cvae_mbpo.train(cfg_of(run, "resume=auto", "policy.lr=0.1"))
 
 
+def test_a_resumed_run_reports_the_step_it_resumed_from(tmp_path, monkeypatch):
+    run = tmp_path / "run"
+    cvae_mbpo.train(cfg_of(run, "total_frames=100"))
+
+    def stop(*args, **kwargs):  # the resumed run's first real step
+        raise RuntimeError("stopped")
+
+    monkeypatch.setattr(cvae_mbpo, "drop_nonfinite", stop)
+    with pytest.raises(RuntimeError, match="stopped"):
+        cvae_mbpo.train(cfg_of(run, "resume=true"))
+    assert status(run)["env_steps"] == 100  # not 0 until its next checkpoint
+
+
 def test_resume_auto_starts_over_a_run_killed_before_its_first_checkpoint(tmp_path):
     run = tmp_path / "run"
     run.mkdir()
