@@ -108,9 +108,11 @@ def _train(cfg: DictConfig, files: RunFiles, resume: bool, status: RunStatus) ->
         status.write("running", env_steps=loop.env_steps)  # where it resumed, not 0
     batch_size = cfg.policy.batch_size
 
-    def save() -> None:
-        save_checkpoint(files.checkpoint, run_state(loop=loop, **checkpointed))
-        status.write("running", env_steps=loop.env_steps)
+    def save(path: str = files.checkpoint) -> None:
+        with status.deferred_stop():  # a SIGTERM waits for the checkpoint to be whole
+            save_checkpoint(path, run_state(loop=loop, **checkpointed))
+            if path == files.checkpoint:
+                status.write("running", env_steps=loop.env_steps)
 
     # ---------------------------------------------------------------------------- loop
     bar = tqdm(
@@ -122,7 +124,8 @@ def _train(cfg: DictConfig, files: RunFiles, resume: bool, status: RunStatus) ->
     )
     start_wall, collected = time.perf_counter() - loop.wall_time, iter(collector)
     while loop.env_steps < cfg.total_frames:
-        status.raise_if_terminated()  # after a SIGTERM: stop here, from the last checkpoint
+        # A SIGTERM raises where it lands; this catches one that library code swallowed.
+        status.raise_if_terminated()
         # Real env steps -> real buffer (D_env); non-finite ones are dropped and counted.
         with timer("env"):
             batch = next(collected).reshape(-1)
@@ -183,7 +186,8 @@ def _train(cfg: DictConfig, files: RunFiles, resume: bool, status: RunStatus) ->
                 )
             loop.wall_time = time.perf_counter() - start_wall
             row |= loop.pop_row(epoch=epoch, updater=updater, model_rb=model_rb) | timer.pop()
-            metrics_csv.write(row)
+            with status.deferred_stop():  # the row and the count of rows together
+                metrics_csv.write(row)
             if wandb is not None:
                 wandb.log_metrics({k: v for k, v in row.items() if v == v}, step=env_steps)
             bar.set_postfix(
@@ -195,7 +199,7 @@ def _train(cfg: DictConfig, files: RunFiles, resume: bool, status: RunStatus) ->
         if cadence.should_checkpoint(env_steps):
             save()
         if env_steps in cfg.keep_checkpoints_at:  # a copy, for figures over training time
-            save_checkpoint(files.kept_checkpoint(env_steps), run_state(loop=loop, **checkpointed))
+            save(files.kept_checkpoint(env_steps))
 
     # ---------------------------------------------------------------------------- teardown
     loop.wall_time = time.perf_counter() - start_wall

@@ -175,10 +175,29 @@ class RunStatus:
         )
         self.env_steps = 0
         self.terminated_by: str | None = None  # set by recorded()'s SIGTERM handler
+        self._deferring = 0
 
     def raise_if_terminated(self) -> None:
         if self.terminated_by is not None:
             raise Terminated(f"stopped by {self.terminated_by}")
+
+    def stop(self, signal_name: str) -> None:
+        """What a SIGTERM does: stop the run here, or at the end of a :meth:`deferred_stop`."""
+        self.terminated_by = signal_name
+        if not self._deferring:
+            self.raise_if_terminated()
+
+    @contextmanager
+    def deferred_stop(self) -> Iterator[None]:
+        """A SIGTERM during the block stops the run when the block ends, not inside it: for the
+        writes that must not be cut in half (a CSV row and its count, a checkpoint)."""
+        self._deferring += 1
+        try:
+            yield
+        finally:
+            self._deferring -= 1
+        if not self._deferring:
+            self.raise_if_terminated()
 
     def write(self, state: str, env_steps: int | None = None, error: str | None = None) -> None:
         if env_steps is not None:
@@ -197,13 +216,19 @@ class Terminated(BaseException):
 @contextmanager
 def recorded(status: RunStatus) -> Iterator[RunStatus]:
     """``running`` on entry; ``finished`` on a clean exit; ``failed`` with the error's first line
-    if anything raises. SIGTERM is noted and raised as :class:`Terminated` at the loop's next
-    :meth:`RunStatus.raise_if_terminated` (raised from the handler itself, it could land inside
-    any library code). A SIGKILL leaves ``running``: ``sweep_status.py`` then finds the pid gone.
+    if anything raises. SIGTERM raises :class:`Terminated` at once, from the handler, wherever the
+    run is, except inside :meth:`RunStatus.deferred_stop` (then at the block's end): a cluster
+    sends SIGKILL soon after SIGTERM (SLURM's default: 30 s), and a model-training round can take
+    minutes. Stopping mid-phase loses nothing: a resume redoes everything after the last
+    checkpoint. A SIGKILL leaves ``running``: ``sweep_status.py`` then finds the pid gone.
     """
 
     def note(signum: int, frame: object) -> None:
-        status.terminated_by = signal.Signals(signum).name
+        if os.getpid() != status.info["pid"]:  # a forked worker (a collector's): just end
+            signal.signal(signum, signal.SIG_DFL)
+            os.kill(os.getpid(), signum)
+            return
+        status.stop(signal.Signals(signum).name)
 
     in_main = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGTERM, note) if in_main else None
@@ -211,8 +236,17 @@ def recorded(status: RunStatus) -> Iterator[RunStatus]:
     try:
         yield status
     except BaseException as err:
-        status.write("failed", error=f"{type(err).__name__}: {err}".splitlines()[0])
-        raise
+        # Raised from the handler, Terminated can come out of library code as another error
+        # (a context manager's exit that fails on it): after a SIGTERM, the signal is the cause.
+        cause = (
+            err
+            if status.terminated_by is None
+            else Terminated(f"stopped by {status.terminated_by}")
+        )
+        status.write("failed", error=f"{type(cause).__name__}: {cause}".splitlines()[0])
+        if cause is err:
+            raise
+        raise cause from err
     finally:
         if in_main:
             signal.signal(signal.SIGTERM, previous)

@@ -168,6 +168,51 @@ def test_the_status_command_prints_the_table(tmp_path, capsys):
     assert "no runs found" in capsys.readouterr().out
 
 
+def test_sigterm_stops_the_run_in_the_middle_of_a_phase(tmp_path, monkeypatch):
+    """Not at the loop's next turn: a cluster's SIGKILL follows its SIGTERM within seconds, and a
+    model-training round can take minutes."""
+    import signal
+    import time
+
+    run, after_the_signal = tmp_path / "run", []
+    cvae_mbpo.train(cfg_of(run, "total_frames=100"))
+
+    def signalled_mid_phase(*args, **kwargs):
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(30)  # a long phase; the handler interrupts it (never reached when it works)
+        after_the_signal.append(True)
+
+    monkeypatch.setattr(cvae_mbpo, "drop_nonfinite", signalled_mid_phase)
+    with pytest.raises(BaseException, match="stopped by SIGTERM"):
+        cvae_mbpo.train(cfg_of(run, "resume=true"))
+    assert after_the_signal == []
+    assert status(run)["state"] == "failed" and status(run)["env_steps"] == 100
+    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL  # the handler is gone again
+    monkeypatch.undo()
+    cvae_mbpo.train(cfg_of(run, "resume=auto"))
+    assert status(run)["state"] == "finished" and status(run)["env_steps"] == 200
+
+
+def test_a_sigterm_during_a_checkpoint_waits_for_it(tmp_path, monkeypatch):
+    import signal
+
+    import run_dir as run_dir_module
+
+    run, written = tmp_path / "run", []
+    real_save = cvae_mbpo.save_checkpoint
+
+    def save_signalled_midway(path, state):
+        os.kill(os.getpid(), signal.SIGTERM)
+        real_save(path, state)
+        written.append(path)
+
+    monkeypatch.setattr(cvae_mbpo, "save_checkpoint", save_signalled_midway)
+    with pytest.raises(run_dir_module.Terminated):
+        cvae_mbpo.train(cfg_of(run))
+    assert written == [str(run / "checkpoint.pt")]  # whole, then the stop
+    assert status(run)["state"] == "failed"
+
+
 def test_sigterm_stops_the_run_as_failed_and_resume_auto_continues_it(tmp_path):
     import signal
     import time
