@@ -54,8 +54,19 @@ chain_a2() {
         hydra.sweep.dir=results/paper150/sweeps/inverted_pendulum_macura_seed0 \
         > results/paper150/sweep_inverted_pendulum_macura_seed0.log 2>&1
 }
+# At 05:25 chain_b's shell was stopped (its Reacher sweep went on) so that its gated sweep does
+# not start: its seed 0 is chain_a2's. chain_b2 waits for the Reacher sweep, then gated seed 1:
+chain_b2() {
+    while kill -0 "$1" 2>/dev/null; do sleep 30; done  # the pid of chain_b's Reacher sweep
+    $PY sota_scripts/cvae_mbpo.py -m hydra/launcher=local hydra.launcher.n_jobs=1 \
+        task=inverted_pendulum algorithm=cvae_mbpo gate=macura seed=1 \
+        'task.rollout_schedule=[1,15,10,10]' total_frames=5000 resume=auto "$GATED" \
+        hydra.sweep.dir=results/paper150/sweeps/inverted_pendulum_macura_seed1 \
+        > results/paper150/sweep_inverted_pendulum_macura_seed1.log 2>&1
+}
 # As launched: `bash queue_2026-12-18b.sh` (chain_a and chain_b side by side, at 05:08), then
-# `bash queue_2026-12-18b.sh chain_a2` at 05:22.
+# `bash queue_2026-12-18b.sh chain_a2` at 05:22 and `bash queue_2026-12-18b.sh chain_b2 6056` at
+# 05:25.
 if [ $# -gt 0 ]; then
     "$@"
 else
