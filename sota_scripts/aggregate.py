@@ -16,8 +16,8 @@ Reads every run folder under the given paths (``config.yaml`` for task, algorith
 * ``iqm.csv``: per algorithm, the interquartile mean over tasks x seeds of the return at the last
   step all runs reached (or at fractions of it: ``--iqm-at 0.5 1.0``), each task's returns
   min-max normalised over all its runs at that step,
-  with rliable's stratified-bootstrap 95% interval. Only seeds that every (task, algorithm) pair
-  has enter (rliable needs a runs x tasks matrix).
+  with rliable's stratified-bootstrap 95% interval. Each algorithm enters with the seeds it
+  has on every task (rliable needs a runs x tasks matrix per algorithm).
 * ``costs.csv``: per task and algorithm, up to the last step all its seeds reached: wall time
   (mean, min, max over seeds), seconds in model rollouts, and a rollout gate's kept share and
   mean branch length.
@@ -186,30 +186,38 @@ def steps_to_threshold(runs: pd.DataFrame, thresholds: dict[str, float]) -> pd.D
 
 def normalized_scores(
     runs: pd.DataFrame, fraction: float = 1.0
-) -> tuple[dict[str, np.ndarray], dict[str, int], int]:
+) -> tuple[dict[str, np.ndarray], dict[str, int], dict[str, int]]:
     """{algorithm: [seeds x tasks]} of min-max normalised returns at the last common evaluation
     step of each task not beyond ``fraction`` of its last common step (1.0: the end), over the
-    tasks every algorithm ran and the seeds every pair has; the step used per task; the seeds."""
+    tasks every algorithm ran, each algorithm with the seeds it has on all of them (rliable takes
+    a different number of runs per algorithm); the step used per task; the seeds per algorithm."""
     algorithms = sorted(runs.algorithm.unique())
     tasks = sorted(t for t, g in runs.groupby("task") if set(g.algorithm) == set(algorithms))
-    seed_sets = [
-        set(runs[(runs.task == t) & (runs.algorithm == a)].seed) for t in tasks for a in algorithms
-    ]
-    seeds = sorted(set.intersection(*seed_sets)) if seed_sets else []
-    if not tasks or not seeds:
-        raise ValueError("IQM needs at least one task that every algorithm ran with common seeds")
-    scores = {a: np.zeros((len(seeds), len(tasks))) for a in algorithms}
+    ran = {(t, a): set(g.seed) for (t, a), g in runs.groupby(["task", "algorithm"])}
+    seeds = {
+        a: sorted(set.intersection(*(ran[t, a] for t in tasks))) if tasks else []
+        for a in algorithms
+    }
+    if not tasks or not all(seeds.values()):
+        raise ValueError(
+            "IQM needs at least one task that every algorithm ran, with a seed common to all its "
+            "tasks"
+        )
+    scores = {a: np.zeros((len(seeds[a]), len(tasks))) for a in algorithms}
     steps = {}
     for j, task in enumerate(tasks):
-        of_task = runs[(runs.task == task) & runs.seed.isin(seeds)]
+        of_task = pd.concat(
+            runs[(runs.task == task) & (runs.algorithm == a) & runs.seed.isin(seeds[a])]
+            for a in algorithms
+        )
         common = steps_all_reached(of_task)
         step = steps[task] = max(s for s in common if s <= fraction * max(common))
         final = of_task[of_task.env_steps == step].set_index(["algorithm", "seed"])["return"]
         lo, hi = final.min(), final.max()
         for a in algorithms:
-            values = np.array([final[(a, s)] for s in seeds], dtype=float)
-            scores[a][:, j] = (values - lo) / (hi - lo) if hi > lo else np.zeros(len(seeds))
-    return scores, steps, len(seeds)
+            values = np.array([final[(a, s)] for s in seeds[a]], dtype=float)
+            scores[a][:, j] = (values - lo) / (hi - lo) if hi > lo else np.zeros(len(seeds[a]))
+    return scores, steps, {a: len(seeds[a]) for a in algorithms}
 
 
 def iqm_table(
@@ -236,7 +244,7 @@ def iqm_table(
                 iqm=float(point[a][0]),
                 ci_low=float(interval[a][0, 0]),
                 ci_high=float(interval[a][1, 0]),
-                seeds=n_seeds,
+                seeds=n_seeds[a],
             )
             for a in scores
         ]

@@ -71,7 +71,8 @@ def test_steps_to_threshold_counts_the_seeds_that_never_reach_it(sweep):
 def test_iqm_on_normalised_final_returns_by_hand(sweep):
     runs = aggregate.load_runs([str(sweep)])
     scores, steps, seeds = aggregate.normalized_scores(runs)
-    assert steps == {"inverted_pendulum": 300, "reacher": 300} and seeds == 3
+    assert steps == {"inverted_pendulum": 300, "reacher": 300}
+    assert seeds == {"cvae_mbpo": 3, "sac": 3}
     # inverted_pendulum at 300: all runs span 20..150; reacher: -55..-4
     ip = (np.array([150, 150, 60]) - 20) / 130
     re = (np.array([-5, -10, -4]) + 55) / 51
@@ -89,16 +90,23 @@ def test_iqm_on_normalised_final_returns_by_hand(sweep):
     np.testing.assert_allclose(halfway["cvae_mbpo"][:, 0], ip)
 
 
-def test_iqm_uses_the_seeds_every_pair_has_and_the_last_step_all_reached(tmp_path):
+def test_iqm_takes_each_algorithms_seeds_at_the_last_step_all_reached(tmp_path):
     write_run(tmp_path, "reacher", "a", 0, [1, 2, 3])
     write_run(tmp_path, "reacher", "a", 1, [1, 2])  # stopped at 200
     write_run(tmp_path, "reacher", "b", 0, [0, 0, 0])
     write_run(tmp_path, "reacher", "b", 1, [4, 4, 4])
-    write_run(tmp_path, "reacher", "b", 2, [9, 9, 9])  # no seed 2 for a: left out
-    scores, _, seeds = aggregate.normalized_scores(aggregate.load_runs([str(tmp_path)]))
-    assert seeds == 2  # at step 200: a = 2, 2; b = 0, 4
-    np.testing.assert_allclose(scores["a"][:, 0], [0.5, 0.5])
-    np.testing.assert_allclose(scores["b"][:, 0], [0.0, 1.0])
+    write_run(tmp_path, "reacher", "b", 2, [9, 9, 9])  # b has a third seed, a does not
+    write_run(tmp_path, "ip", "a", 5, [5])  # a's only ip seed is none of its reacher seeds
+    write_run(tmp_path, "ip", "b", 1, [5])
+    runs = aggregate.load_runs([str(tmp_path)])
+    with pytest.raises(ValueError, match="with a seed common to all its tasks"):
+        aggregate.normalized_scores(runs)
+    with pytest.raises(ValueError, match="at least one task that every algorithm ran"):
+        aggregate.normalized_scores(runs[(runs.task == "ip") == (runs.algorithm == "b")])
+    scores, steps, seeds = aggregate.normalized_scores(runs[runs.task == "reacher"])
+    assert seeds == {"a": 2, "b": 3} and steps == {"reacher": 200}
+    np.testing.assert_allclose(scores["a"][:, 0], [2 / 9, 2 / 9])  # at 200: a = 2, 2
+    np.testing.assert_allclose(scores["b"][:, 0], [0.0, 4 / 9, 1.0])  # b = 0, 4, 9
 
 
 def test_the_same_seed_twice_is_refused(tmp_path):
