@@ -300,6 +300,10 @@ def markdown(table: pd.DataFrame) -> str:
     return "\n".join(lines)
 
 
+#: What summary.md says for a table with no rows.
+EMPTY = {"steps_to_threshold": "(no task of these runs has a threshold: --threshold task=return)"}
+
+
 def _parse_thresholds(items: list[str]) -> dict[str, float]:
     thresholds = dict(DEFAULT_THRESHOLDS)
     for item in items:
@@ -342,7 +346,8 @@ def main(argv: list[str] | None = None) -> None:
     with open(os.path.join(out, "summary.md"), "w") as f:
         f.write(f"Written by `{command_of(argv)}`.\n")
         for name, table in tables.items():
-            f.write(f"\n## {name}\n\n{markdown(table)}\n")
+            body = markdown(table) if len(table) else EMPTY.get(name, "(no rows)")
+            f.write(f"\n## {name}\n\n{body}\n")
     print(f"wrote {len(tables)} tables and {len(figures)} figures to {out}")
 
 

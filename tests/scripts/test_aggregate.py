@@ -169,3 +169,5 @@ def test_the_command_writes_tables_figures_and_summary(sweep, tmp_path):
     assert "| inverted_pendulum | cvae_mbpo | 140 | 2/3 |" in summary
     assert summary.startswith("Written by `python ")
     assert "no run folders" in run_script("aggregate.py", tmp_path / "none").stderr
+    run_script("aggregate.py", sweep / "reacher", "--out", out, "--reps", "500")
+    assert "(no task of these runs has a threshold" in (out / "summary.md").read_text()
