@@ -258,9 +258,11 @@ def plot_curves(
     value: str = "return",
     ylabel: str = "evaluation return",
     prefix: str = "curves",
+    from_step: int = 0,
 ) -> list[str]:
     """One figure per task in the paper's style (``value`` against env steps: mean over seeds,
-    min-max band, ``baseline``'s final mean dashed); returns the files written."""
+    min-max band, ``baseline``'s final mean dashed), from env step ``from_step`` on (past a long
+    random phase, say); returns the files written."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -269,7 +271,8 @@ def plot_curves(
     written = []
     for task, of_task in runs.groupby("task"):
         fig, ax = plt.subplots(figsize=(5.0, 3.6))
-        for algorithm, pair in of_task.dropna(subset=[value]).groupby("algorithm"):
+        shown = of_task[of_task.env_steps >= from_step].dropna(subset=[value])
+        for algorithm, pair in shown.groupby("algorithm"):
             curve = pair.groupby("env_steps")[value].agg(["mean", "min", "max", "count"])
             n = int(curve["count"].max())
             (line,) = ax.plot(curve.index, curve["mean"], label=f"{algorithm} ({n} seeds)")
@@ -327,6 +330,9 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument(
         "--iqm-at", type=float, nargs="*", default=[1.0], help="fractions of the runs' length"
     )
+    parser.add_argument(
+        "--curves-from", type=int, default=0, help="first env step the learning curves show"
+    )
     args = parser.parse_args(argv)
     out = args.out or os.path.join(args.paths[0], "aggregate")
     os.makedirs(out, exist_ok=True)
@@ -342,7 +348,7 @@ def main(argv: list[str] | None = None) -> None:
         print(f"no IQM: {err}", file=sys.stderr)
     for name, table in tables.items():
         table.to_csv(os.path.join(out, f"{name}.csv"), index=False)
-    figures = plot_curves(runs, out)
+    figures = plot_curves(runs, out, from_step=args.curves_from)
     with open(os.path.join(out, "summary.md"), "w") as f:
         f.write(f"Written by `{command_of(argv)}`.\n")
         for name, table in tables.items():

@@ -155,6 +155,16 @@ def test_costs_up_to_the_last_step_all_seeds_reached(tmp_path):
     assert math.isnan(sac.kept_share_mean)
 
 
+def test_curves_can_start_past_a_random_phase(sweep, tmp_path, monkeypatch):
+    figures = []
+    monkeypatch.setattr(aggregate, "save_figure", lambda fig, path, dpi: figures.append(fig) or [])
+    aggregate.plot_curves(aggregate.load_runs([str(sweep)]), str(tmp_path), from_step=200)
+    lines = [
+        line for fig in figures for line in fig.axes[0].lines if line.get_label() != "sac final"
+    ]
+    assert len(lines) == 4 and all(min(line.get_xdata()) == 200 for line in lines)
+
+
 def test_the_command_writes_tables_figures_and_summary(sweep, tmp_path):
     out = tmp_path / "out"
     done = run_script("aggregate.py", sweep, "--out", out, "--reps", "500")
