@@ -33,9 +33,7 @@ def test_a_decoder_that_ignores_the_latent_has_no_spread():
     decoded = cvae.decoder(td)
     torch.testing.assert_close(out["predictive", "loc"], obs + decoded["decoder", "loc"][:, :3])
     torch.testing.assert_close(out["predictive", "scale"], decoded["decoder", "scale"][:, :3])
-    torch.testing.assert_close(
-        out["decoder_variance"], decoded["decoder", "scale"].pow(2).mean(-1)
-    )
+    torch.testing.assert_close(out["decoder_variance"], decoded["decoder", "scale"].pow(2).mean(-1))
     with torch.no_grad():
         cvae.decoder.module.net[0].weight[:, :2] = 3.0
     assert (cvae_uncertainty(cvae, obs, act, num_draws=5)["latent_spread"] > 1e-4).all()
@@ -88,3 +86,24 @@ def test_bad_input_is_refused():
     )
     with pytest.raises(ValueError, match="at least 2 elites"):
         ensemble_uncertainty(one_elite, torch.randn(4, 3), torch.randn(4, 1))
+
+
+def test_a_gate_signal_in_chunks_is_the_signal_of_the_whole_batch():
+    from torchrl_cvae.evaluation import uncertainty_signal
+
+    cvae = make_cvae()
+    obs, act = torch.randn(10, 3), torch.randn(10, 1)
+    whole = uncertainty_signal(cvae, "prior_variance", chunk_size=100)(obs, act)  # no sampling
+    chunked = uncertainty_signal(cvae, "prior_variance", chunk_size=3)(obs, act)  # 3 + 3 + 3 + 1
+    torch.testing.assert_close(chunked, whole)
+    torch.testing.assert_close(whole, cvae_uncertainty(cvae, obs, act)["prior_variance"])
+    torch.manual_seed(0)
+    ens = GaussianEnsemble(
+        3, 1, num_members=3, num_elites=2, num_cells=(8,), weight_decays=(1e-4, 1e-4)
+    )
+    torch.testing.assert_close(
+        uncertainty_signal(ens, "gjs", chunk_size=4)(obs, act),
+        ensemble_uncertainty(ens, obs, act)["gjs"],
+    )
+    with pytest.raises(ValueError, match="chunk_size must be >= 1, got 0"):
+        uncertainty_signal(cvae, "prior_variance", chunk_size=0)

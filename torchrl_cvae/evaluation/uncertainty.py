@@ -184,7 +184,11 @@ def ensemble_uncertainty(
 
 
 def uncertainty_signal(
-    world_model: CVAE | GaussianEnsemble, signal: str, *, num_draws: int = 8
+    world_model: CVAE | GaussianEnsemble,
+    signal: str,
+    *,
+    num_draws: int = 8,
+    chunk_size: int = 4096,
 ) -> Callable[[torch.Tensor, torch.Tensor], torch.Tensor]:
     """``(observation, action) -> [N]``: one named signal of ``world_model``, for a rollout gate.
 
@@ -195,6 +199,10 @@ def uncertainty_signal(
 
     Keyword Args:
         num_draws: latent draws of the CVAE's signals. Default: ``8``.
+        chunk_size: transitions computed at a time. A gate scores a whole rollout batch
+            (MBPO's: 100,000) K times over; in one piece its activations are hundreds of MB and
+            the element-wise work is bound by memory bandwidth, in chunks of 4,096 they stay in
+            cache (``benchmarks/gate_signal_throughput.py``). Default: ``4096``.
 
     Examples:
         >>> cvae = CVAE(3, 1, encoder_cells=(8,), prior_cells=(8,), decoder_cells=(8,))
@@ -216,4 +224,11 @@ def uncertainty_signal(
             f"{type(world_model).__name__} has no uncertainty signal {signal!r}; choose from "
             f"{list(names)}."
         )
-    return lambda observation, action: compute(observation, action)[signal]
+    if chunk_size < 1:
+        raise ValueError(f"chunk_size must be >= 1, got {chunk_size}.")
+
+    def score(observation: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        chunks = zip(observation.split(chunk_size), action.split(chunk_size))
+        return torch.cat([compute(o, a)[signal] for o, a in chunks])
+
+    return score
