@@ -228,6 +228,8 @@ def uncertainty_signal(
         raise ValueError(f"chunk_size must be >= 1, got {chunk_size}.")
 
     def score(observation: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        if observation.shape[0] <= chunk_size:  # one piece (and an empty batch as before)
+            return compute(observation, action)[signal]
         chunks = zip(observation.split(chunk_size), action.split(chunk_size))
         return torch.cat([compute(o, a)[signal] for o, a in chunks])
 
