@@ -66,7 +66,16 @@ chain_b2() {
 }
 # As launched: `bash queue_2026-12-18b.sh` (chain_a and chain_b side by side, at 05:08), then
 # `bash queue_2026-12-18b.sh chain_a2` at 05:22 and `bash queue_2026-12-18b.sh chain_b2 6056` at
-# 05:25.
+# 05:25. So chain_a's M2AC sweep and chain_b's MACURA sweep never ran. Finished: Reacher DDPG
+# 0-2 (05:17), cvae_no_adapt 0-2 (06:18), AMPO 0 (06:04); the calibration (06:18); MACURA seeds
+# 0 and 1 (07:10, 07:14). The aggregates afterwards:
+#   python sota_scripts/aggregate.py results/paper150/reacher --out results/paper150/aggregate_reacher \
+#       --steps 5500 6000 6500 7000 7500 --curves-from 5250
+#   python sota_scripts/aggregate.py results/paper150/inverted_pendulum/cvae_mbpo \
+#       results/paper150/gated/inverted_pendulum --out results/paper150/aggregate_gated \
+#       --steps 1000 2000 3000 4000 5000 --seeds 0 1 --iqm-at 0.5 1.0
+#   python sota_scripts/aggregate.py results/paper150/inverted_pendulum --out results/paper150/aggregate \
+#       --steps 1000 2000 3000 4000 5000 --iqm-at 0.5 1.0   # only costs.csv is new
 if [ $# -gt 0 ]; then
     "$@"
 else
