@@ -32,6 +32,8 @@ keep_checkpoints_at: []       # env steps whose checkpoint is also kept, as chec
 resume: false                 # true: continue the run in run_dir; auto: resume it, skip it if it
                               #   finished, start it if absent (for re-launched sweeps)
 run_dir: runs/${task.name}/${algorithm.name}/seed${seed}
+variant: null                 # a name for a changed setting (e.g. k10 for longer branches): tables
+                              #   and figures of aggregate.py label the run <algorithm>:<variant>
 max_consecutive_nonfinite: 100  # non-finite policy updates in a row before the run stops
 max_nonfinite_env_steps: 100  # real transitions with NaN/inf (dropped, counted) before it stops
 progress: true                # tqdm progress bar (false for sweeps)

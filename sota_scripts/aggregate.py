@@ -45,10 +45,12 @@ RETURN = "eval/return_mean"
 
 
 def run_label(cfg) -> str:
-    """The method a run's config names: its algorithm, and its rollout gate when it has one
-    (``cvae_mbpo+macura``), so gated and ungated runs of one algorithm stay apart."""
-    gate = cfg.get("gate")
-    return cfg.algorithm.name if gate is None else f"{cfg.algorithm.name}+{gate.name}"
+    """The method a run's config names: its algorithm, its rollout gate when it has one
+    (``cvae_mbpo+macura``) and its ``variant`` when it names one (``cvae_mbpo:k10``), so that
+    gated, ungated and changed runs of one algorithm stay apart."""
+    label, gate, variant = cfg.algorithm.name, cfg.get("gate"), cfg.get("variant")
+    label = label if gate is None else f"{label}+{gate.name}"
+    return label if variant is None else f"{label}:{variant}"
 
 
 def load_runs(

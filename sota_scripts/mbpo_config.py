@@ -15,6 +15,7 @@ The optional parts are typed by their ``name``: ``model`` is a :class:`CVAEModel
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 from typing import Any
 
@@ -177,6 +178,7 @@ class RunConfig:
     keep_checkpoints_at: list[int] = MISSING
     resume: Any = MISSING  # true | false | "auto"
     run_dir: str = MISSING
+    variant: str | None = MISSING
     max_consecutive_nonfinite: int = MISSING
     max_nonfinite_env_steps: int = MISSING
     progress: bool = MISSING
@@ -278,6 +280,11 @@ def _check_values(typed: DictConfig) -> None:
         raise ConfigError(f"resume={typed.resume!r} is not allowed; choose true, false or auto.")
     if typed.threads is not None:
         _at_least("threads", typed.threads, 1)
+    if typed.variant is not None and not re.fullmatch(r"[\w.=-]+", typed.variant):
+        raise ConfigError(
+            f"variant={typed.variant!r} must be a short name of letters, digits and _.=- "
+            "(it becomes part of the run's label in tables and figure legends)."
+        )
     _choice("logger.backend", typed.logger.backend, {"csv", "wandb"})
     _choice("logger.mode", typed.logger.mode, {"online", "offline"})
     at_least_one = [

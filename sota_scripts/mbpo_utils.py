@@ -264,7 +264,17 @@ def make_wandb_logger(cfg: DictConfig, run_dir: str):
     return get_logger(
         "wandb",
         logger_name=run_dir,
-        experiment_name=f"{cfg.task.name}_{cfg.algorithm.name}_s{cfg.seed}",
+        experiment_name="_".join(
+            str(part)
+            for part in (
+                cfg.task.name,
+                cfg.algorithm.name,
+                cfg.gate and cfg.gate.name,
+                cfg.variant,
+                f"s{cfg.seed}",
+            )
+            if part is not None
+        ),
         wandb_kwargs=dict(
             mode=cfg.logger.mode,
             project=cfg.logger.project,

@@ -27,12 +27,17 @@ RETURNS = {
 }
 
 
-def write_run(root, task, algorithm, seed, returns, steps=(100, 200, 300), gate=None, **columns):
-    run = root / task / (algorithm if gate is None else f"{algorithm}_{gate}") / f"seed{seed}"
+def write_run(
+    root, task, algorithm, seed, returns, steps=(100, 200, 300), gate=None, variant=None, **columns
+):
+    name = "_".join(part for part in (algorithm, gate, variant) if part is not None)
+    run = root / task / name / f"seed{seed}"
     run.mkdir(parents=True)
     gate_yaml = "null" if gate is None else f"\n  name: {gate}"
+    variant_yaml = "" if variant is None else f"variant: {variant}\n"  # old runs have no key
     (run / "config.yaml").write_text(
         f"seed: {seed}\ntask:\n  name: {task}\nalgorithm:\n  name: {algorithm}\ngate: {gate_yaml}\n"
+        + variant_yaml
     )
     pd.DataFrame(
         {"env_steps": steps[: len(returns)], "eval/return_mean": returns, **columns}
@@ -121,6 +126,14 @@ def test_a_gated_run_is_its_own_method(tmp_path):
     write_run(tmp_path, "reacher", "a", 0, [2], gate="macura")
     runs = aggregate.load_runs([str(tmp_path)])
     assert dict(zip(runs.algorithm, runs["return"])) == {"a": 1, "a+macura": 2}
+
+
+def test_a_variant_is_its_own_method(tmp_path):
+    write_run(tmp_path, "reacher", "a", 0, [1])
+    write_run(tmp_path, "reacher", "a", 0, [2], variant="k10")
+    write_run(tmp_path, "reacher", "a", 0, [3], gate="macura", variant="dv")
+    runs = aggregate.load_runs([str(tmp_path)])
+    assert dict(zip(runs.algorithm, runs["return"])) == {"a": 1, "a:k10": 2, "a+macura:dv": 3}
 
 
 def test_costs_up_to_the_last_step_all_seeds_reached(tmp_path):

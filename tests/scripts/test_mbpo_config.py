@@ -128,6 +128,7 @@ def test_no_value_is_written_twice():
         (["model.latent_dim=0"], r"model.latent_dim=0 must be >= 1"),
         (["model.max_holdout=1"], r"model.max_holdout=1 must be >= 2"),
         (["max_nonfinite_env_steps=-1"], r"max_nonfinite_env_steps=-1 must be >= 0"),
+        (["variant=k 10"], r"variant='k 10' must be a short name of letters, digits and"),
     ],
 )
 def test_bad_values_name_the_key(overrides, message):
@@ -146,3 +147,8 @@ def test_validated_config_is_plain_and_resolved():
     cfg = validate(composed("seed=3"))
     assert "${" not in OmegaConf.to_yaml(cfg)
     assert cfg.run_dir == "runs/inverted_pendulum/cvae_mbpo/seed3"
+
+
+def test_a_variant_name_is_kept():
+    assert validate(composed()).variant is None
+    assert validate(composed("variant=k10.dv")).variant == "k10.dv"
