@@ -45,6 +45,25 @@ def test_cvae_signals_are_finite_and_non_negative():
         assert torch.isfinite(out[key]).all() and (out[key] >= 0).all(), key
 
 
+@pytest.mark.parametrize("signal", CVAE_SIGNALS)
+def test_one_signal_alone_equals_it_in_the_full_computation(signal):
+    cvae, obs, act = make_cvae(), torch.randn(7, 3), torch.randn(7, 1)
+    torch.manual_seed(1)
+    full = cvae_uncertainty(cvae, obs, act, num_draws=3)
+    torch.manual_seed(1)
+    alone = cvae_uncertainty(cvae, obs, act, num_draws=3, signals=[signal])
+    assert list(alone.keys()) == [signal]  # no other signal, no predictive Gaussian
+    torch.testing.assert_close(alone[signal], full[signal])
+
+
+def test_requested_signals_are_checked():
+    cvae, obs, act = make_cvae(), torch.randn(4, 3), torch.randn(4, 1)
+    with pytest.raises(ValueError, match=r"unknown CVAE signals \['gjs'\]; choose from"):
+        cvae_uncertainty(cvae, obs, act, signals=["gjs", "latent_gjs"])
+    with pytest.raises(ValueError, match="signals must name at least one signal"):
+        cvae_uncertainty(cvae, obs, act, signals=[])
+
+
 def make_ensemble(member_locs):
     ens = GaussianEnsemble(
         3, 1, num_members=3, num_elites=2, num_cells=(8,), weight_decays=(1e-4, 1e-4)

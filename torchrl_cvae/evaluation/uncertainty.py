@@ -29,7 +29,7 @@ units (mixture over the latent draws or the elites), for coverage and NLL of the
 from __future__ import annotations
 
 import itertools
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import torch
 from tensordict import TensorDict
@@ -96,7 +96,12 @@ def _predictive(
 
 @torch.no_grad()
 def cvae_uncertainty(
-    cvae: CVAE, observation: torch.Tensor, action: torch.Tensor, *, num_draws: int = 8
+    cvae: CVAE,
+    observation: torch.Tensor,
+    action: torch.Tensor,
+    *,
+    num_draws: int = 8,
+    signals: Sequence[str] | None = None,
 ) -> TensorDict:
     """The CVAE's signals (module docstring) for the transitions ``(observation, action)``.
 
@@ -106,23 +111,44 @@ def cvae_uncertainty(
 
     Keyword Args:
         num_draws: K, latent draws z ~ p(z|s,a) per transition (at least 2). Default: ``8``.
+        signals: compute only these of :data:`CVAE_SIGNALS` (a rollout gate needs one; the
+            prior's variance needs no decoding, the decoder's no encoder and no pairwise
+            divergences). They equal the same keys of the full computation under the same RNG
+            state. Default: ``None``, all of them and the predictive Gaussian.
 
     Returns:
-        A TensorDict ``[N]`` with the :data:`CVAE_SIGNALS` and ``("predictive", "loc"/"scale")``.
+        A TensorDict ``[N]`` with the :data:`CVAE_SIGNALS` and ``("predictive", "loc"/"scale")``,
+        or only the requested ``signals``.
 
     Examples:
         >>> cvae = CVAE(3, 1, encoder_cells=(8,), prior_cells=(8,), decoder_cells=(8,))
         >>> out = cvae_uncertainty(cvae, torch.randn(5, 3), torch.randn(5, 1), num_draws=4)
         >>> out["latent_spread"].shape, out["predictive", "scale"].shape
         (torch.Size([5]), torch.Size([5, 3]))
+        >>> sorted(cvae_uncertainty(cvae, torch.randn(5, 3), torch.randn(5, 1),
+        ...                         signals=["decoder_variance"]).keys())
+        ['decoder_variance']
     """
     _check(observation, action, cvae.observation_dim, cvae.action_dim)
     if num_draws < 2:
         raise ValueError(f"num_draws must be >= 2 (the spread needs two draws), got {num_draws}.")
+    wanted = set(CVAE_SIGNALS if signals is None else signals)
+    if not wanted:
+        raise ValueError("signals must name at least one signal, or be None for all of them.")
+    if not wanted <= set(CVAE_SIGNALS):
+        raise ValueError(
+            f"unknown CVAE signals {sorted(wanted - set(CVAE_SIGNALS))}; choose from "
+            f"{list(CVAE_SIGNALS)}."
+        )
     n = observation.shape[0]
     td = TensorDict({cvae.observation_key: observation, cvae.action_key: action}, batch_size=[n])
     td = cvae.prior(cvae.condition(td))
     prior_loc, prior_scale = td.get(PRIOR_LOC), td.get(PRIOR_SCALE)
+    values = {}
+    if "prior_variance" in wanted:
+        values["prior_variance"] = prior_scale.pow(2).mean(-1)
+    if wanted == {"prior_variance"}:
+        return TensorDict(values, batch_size=[n])  # no latent draw needed
     z = prior_loc + prior_scale * torch.randn(num_draws, *prior_loc.shape, device=prior_loc.device)
     decoded = cvae.decoder(
         TensorDict(
@@ -131,20 +157,22 @@ def cvae_uncertainty(
         )
     )
     loc, scale = decoded.get(DECODER_LOC), decoded.get(DECODER_SCALE)  # [K, N, d]
-    # The encoder on the model's own sample x̂ of the first draw: no real outcome needed.
-    x_hat = loc[0] + scale[0] * torch.randn_like(loc[0])
-    posterior = cvae.encoder(td.clone(False).set(TARGET_KEY, x_hat))
-    signals = dict(
-        decoder_variance=scale.pow(2).mean((0, 2)),
-        prior_variance=prior_scale.pow(2).mean(-1),
-        latent_spread=loc.var(0, unbiased=False).mean(-1),
-        latent_gjs=_mean_pairwise_gjs(loc, scale),
-        encoder_kl=gaussian_kl(
+    if "decoder_variance" in wanted:
+        values["decoder_variance"] = scale.pow(2).mean((0, 2))
+    if "latent_spread" in wanted:
+        values["latent_spread"] = loc.var(0, unbiased=False).mean(-1)
+    if "latent_gjs" in wanted:
+        values["latent_gjs"] = _mean_pairwise_gjs(loc, scale)
+    if "encoder_kl" in wanted:
+        # The encoder on the model's own sample x̂ of the first draw: no real outcome needed.
+        x_hat = loc[0] + scale[0] * torch.randn_like(loc[0])
+        posterior = cvae.encoder(td.clone(False).set(TARGET_KEY, x_hat))
+        values["encoder_kl"] = gaussian_kl(
             posterior.get(POSTERIOR_LOC), posterior.get(POSTERIOR_SCALE), prior_loc, prior_scale
-        ),
-    )
-    out = TensorDict(signals, batch_size=[n])
-    out["predictive"] = _predictive(observation, loc, scale.pow(2), cvae.target_normalizer)
+        )
+    out = TensorDict({key: values[key] for key in CVAE_SIGNALS if key in values}, batch_size=[n])
+    if signals is None:
+        out["predictive"] = _predictive(observation, loc, scale.pow(2), cvae.target_normalizer)
     return out
 
 
@@ -213,7 +241,9 @@ def uncertainty_signal(
     if isinstance(world_model, CVAE):
         names, compute = (
             CVAE_SIGNALS,
-            lambda o, a: cvae_uncertainty(world_model, o, a, num_draws=num_draws),
+            lambda o, a: cvae_uncertainty(
+                world_model, o, a, num_draws=num_draws, signals=(signal,)
+            ),
         )
     elif isinstance(world_model, GaussianEnsemble):
         names, compute = ENSEMBLE_SIGNALS, lambda o, a: ensemble_uncertainty(world_model, o, a)
