@@ -46,10 +46,13 @@ RETURN = "eval/return_mean"
 
 def run_label(cfg) -> str:
     """The method a run's config names: its algorithm, its rollout gate when it has one
-    (``cvae_mbpo+macura``) and its ``variant`` when it names one (``cvae_mbpo:k10``), so that
-    gated, ungated and changed runs of one algorithm stay apart."""
+    (``cvae_mbpo+macura``) with the gate's signal when one is chosen
+    (``cvae_mbpo+macura(decoder_variance)``), and its ``variant`` when it names one
+    (``cvae_mbpo:k10``), so that gated, ungated and changed runs of one algorithm stay apart."""
     label, gate, variant = cfg.algorithm.name, cfg.get("gate"), cfg.get("variant")
-    label = label if gate is None else f"{label}+{gate.name}"
+    if gate is not None:
+        signal = gate.get("signal")
+        label = f"{label}+{gate.name}" + ("" if signal is None else f"({signal})")
     return label if variant is None else f"{label}:{variant}"
 
 

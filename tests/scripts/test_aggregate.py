@@ -28,12 +28,21 @@ RETURNS = {
 
 
 def write_run(
-    root, task, algorithm, seed, returns, steps=(100, 200, 300), gate=None, variant=None, **columns
+    root,
+    task,
+    algorithm,
+    seed,
+    returns,
+    steps=(100, 200, 300),
+    gate=None,
+    signal=None,
+    variant=None,
+    **columns,
 ):
-    name = "_".join(part for part in (algorithm, gate, variant) if part is not None)
+    name = "_".join(part for part in (algorithm, gate, signal, variant) if part is not None)
     run = root / task / name / f"seed{seed}"
     run.mkdir(parents=True)
-    gate_yaml = "null" if gate is None else f"\n  name: {gate}"
+    gate_yaml = "null" if gate is None else f"\n  name: {gate}\n  signal: {signal or 'null'}"
     variant_yaml = "" if variant is None else f"variant: {variant}\n"  # old runs have no key
     (run / "config.yaml").write_text(
         f"seed: {seed}\ntask:\n  name: {task}\nalgorithm:\n  name: {algorithm}\ngate: {gate_yaml}\n"
@@ -124,8 +133,13 @@ def test_the_same_seed_twice_is_refused(tmp_path):
 def test_a_gated_run_is_its_own_method(tmp_path):
     write_run(tmp_path, "reacher", "a", 0, [1])
     write_run(tmp_path, "reacher", "a", 0, [2], gate="macura")
+    write_run(tmp_path, "reacher", "a", 0, [3], gate="macura", signal="decoder_variance")
     runs = aggregate.load_runs([str(tmp_path)])
-    assert dict(zip(runs.algorithm, runs["return"])) == {"a": 1, "a+macura": 2}
+    assert dict(zip(runs.algorithm, runs["return"])) == {
+        "a": 1,
+        "a+macura": 2,
+        "a+macura(decoder_variance)": 3,
+    }
 
 
 def test_a_variant_is_its_own_method(tmp_path):
