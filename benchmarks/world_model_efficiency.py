@@ -12,7 +12,8 @@ Measured, all in one process so that the ratios compare like with like:
 * one whole model-training round to early stopping (all phases, hold-out scoring included);
 * imagined rollouts of 100,000 start states x 1 step with a SAC policy (``make_sac_actor``) through
   ``branched_rollout``, for the CVAE and the ensemble in its ``"sampled"`` (only the drawn member)
-  and ``"all"`` (every member, then pick: MBPO's code) modes;
+  and ``"all"`` (every member, then pick: MBPO's code) modes, in ``branched_rollout``'s default
+  chunks and in one piece;
 * the one-step errors (next state, reward) and NLL on a test set that neither trainer saw (the NLL
   also converted to real units, so that the two models' target standardisations cancel).
 
@@ -117,19 +118,44 @@ def epoch_times(cvae_trainer, ens_trainer, train, repeats, device) -> dict[str, 
 
 
 def rollout_times(envs, actor, states: TensorDictBase, repeats, device) -> dict[str, dict]:
-    out = {}
-    for name, env in envs.items():
-        branched_rollout(env, actor, states[:1000], 1)  # warm-up
-        seconds = []
-        for _ in range(repeats):
+    """Each env's rollouts in ``branched_rollout``'s default chunks and, as ``<name>_one_piece``,
+    all start states at once (as before chunking existed), repeats interleaved."""
+    runs = {name: (env, {}) for name, env in envs.items()}
+    runs.update({f"{name}_one_piece": (env, dict(chunk_size=None)) for name, env in envs.items()})
+    seconds = {name: [] for name in runs}
+    for env, kwargs in runs.values():
+        branched_rollout(env, actor, states[:1000], 1, **kwargs)  # warm-up
+    for _ in range(repeats):
+        for name, (env, kwargs) in runs.items():
             sync(device)
             start = time.perf_counter()
-            branched_rollout(env, actor, states, 1)
+            branched_rollout(env, actor, states, 1, **kwargs)
             sync(device)
-            seconds.append(time.perf_counter() - start)
-        median = statistics.median(seconds)
+            seconds[name].append(time.perf_counter() - start)
+    out = {}
+    for name, times in seconds.items():
+        median = statistics.median(times)
         out[name] = dict(
-            seconds_median=median, seconds=seconds, transitions_per_s=states.shape[0] / median
+            seconds_median=median, seconds=times, transitions_per_s=states.shape[0] / median
+        )
+    return out
+
+
+def rollout_ratios(roll: dict) -> dict[str, float]:
+    """Seconds of the CVAE's rollouts over the drawn-member ensemble's, and of all members over
+    the drawn one, chunked (the default) and in one piece; and what chunking saves each model."""
+    out = {}
+    for suffix in ("", "_one_piece"):
+        sampled = roll[f"ensemble_sampled{suffix}"]["seconds_median"]
+        out[f"rollout_cvae_over_ensemble_sampled{suffix}"] = (
+            roll[f"cvae{suffix}"]["seconds_median"] / sampled
+        )
+        out[f"rollout_all_over_sampled{suffix}"] = (
+            roll[f"ensemble_all{suffix}"]["seconds_median"] / sampled
+        )
+    for name in ("cvae", "ensemble_sampled", "ensemble_all"):
+        out[f"rollout_chunking_speedup_{name}"] = (
+            roll[f"{name}_one_piece"]["seconds_median"] / roll[name]["seconds_median"]
         )
     return out
 
@@ -158,6 +184,11 @@ def main() -> None:
     parser.add_argument("--max-epochs", type=int, default=200, help="cap of each training phase")
     parser.add_argument("--device", default="cpu")
     parser.add_argument("--quick", action="store_true", help="tiny sizes: checks the script runs")
+    parser.add_argument(
+        "--rollouts-only",
+        action="store_true",
+        help="train each model one round (use a small --max-epochs) and time only the rollouts",
+    )
     args = parser.parse_args()
     if args.quick:
         args.transitions, args.test_transitions, args.rollout_states = 600, 300, 2_000
@@ -175,7 +206,9 @@ def main() -> None:
     n_train = args.transitions - min(int(0.2 * args.transitions), 5000)
     results: dict[str, dict] = {}
     # Each model's training loss eager and compiled (TotalLoss, inductor), fresh models each time.
-    for key, compile in (("train_epoch", False), ("train_epoch_compiled", True)):
+    for key, compile in (
+        () if args.rollouts_only else (("train_epoch", False), ("train_epoch_compiled", True))
+    ):
         cvae_trainer = CVAEModelTrainer(CVAE(OBS, ACT).to(device), compile=compile)
         ens_trainer = EnsembleModelTrainer(GaussianEnsemble(OBS, ACT).to(device), compile=compile)
         results[key] = epoch_times(cvae_trainer, ens_trainer, data[:n_train], args.repeats, device)
@@ -197,16 +230,22 @@ def main() -> None:
     # left inductor's on-disk caches warm, so these seconds include tracing but little compiling.
     results["train_round_compiled"] = {}
     for name, trainer in (
-        (
-            "cvae",
-            CVAEModelTrainer(CVAE(OBS, ACT).to(device), max_epochs=args.max_epochs, compile=True),
-        ),
-        (
-            "ensemble",
-            EnsembleModelTrainer(
-                GaussianEnsemble(OBS, ACT).to(device), max_epochs=args.max_epochs, compile=True
+        ()
+        if args.rollouts_only
+        else (
+            (
+                "cvae",
+                CVAEModelTrainer(
+                    CVAE(OBS, ACT).to(device), max_epochs=args.max_epochs, compile=True
+                ),
             ),
-        ),
+            (
+                "ensemble",
+                EnsembleModelTrainer(
+                    GaussianEnsemble(OBS, ACT).to(device), max_epochs=args.max_epochs, compile=True
+                ),
+            ),
+        )
     ):
         sync(device)
         metrics = trainer.train(data)
@@ -233,6 +272,20 @@ def main() -> None:
     }
     states = data[torch.randint(data.shape[0], (args.rollout_states,), device=device)]
     results["rollout_1_step"] = rollout_times(envs, actor, states, args.repeats, device)
+    if args.rollouts_only:
+        results["ratios"] = rollout_ratios(results["rollout_1_step"])
+        print("ratios", results["ratios"])
+        write_json(
+            dict(
+                benchmark="world_model_efficiency (rollouts only)",
+                sizes=dict(rollout_states=args.rollout_states, max_epochs=args.max_epochs),
+                results=results,
+                machine=machine_info(),
+                command=command_line(),
+            ),
+            out_path,
+        )
+        return
 
     epoch, roll = results["train_epoch"], results["rollout_1_step"]
     compiled = results["train_epoch_compiled"]
@@ -254,10 +307,7 @@ def main() -> None:
         ensemble_over_cvae_round=rounds["ensemble"]["seconds"] / rounds["cvae"]["seconds"],
         cvae_over_ensemble_round_compiled=results["train_round_compiled"]["cvae"]["seconds"]
         / results["train_round_compiled"]["ensemble"]["seconds"],
-        rollout_cvae_over_ensemble_sampled=roll["cvae"]["seconds_median"]
-        / roll["ensemble_sampled"]["seconds_median"],
-        rollout_all_over_sampled=roll["ensemble_all"]["seconds_median"]
-        / roll["ensemble_sampled"]["seconds_median"],
+        **rollout_ratios(roll),
     )
     report = dict(
         benchmark="world_model_efficiency",

@@ -93,6 +93,23 @@ class TestBranchedRollout:
         with pytest.raises(ValueError, match="horizon must be >= 1"):
             branched_rollout(env, policy, buffer_of(0.5).sample(4), horizon=0)
 
+    def test_in_chunks_it_is_the_chunks_rolled_out_one_after_another(self):
+        env, policy = self.make(lambda o, a, n: n[..., :1] > 0.0)  # restarts within a chunk
+        start = TensorDict(observation=torch.randn(40, 3), batch_size=[40])
+        torch.manual_seed(0)
+        chunked = branched_rollout(env, policy, start, horizon=3, chunk_size=16)  # 16 + 16 + 8
+        torch.manual_seed(0)
+        parts = [
+            branched_rollout(env, policy, start[i : i + 16], horizon=3, chunk_size=None)
+            for i in (0, 16, 32)
+        ]
+        assert chunked.shape == (120,) and chunked["next", "terminated"].any()
+        assert (chunked == torch.cat(parts)).all()
+        # branch-major, as in one piece: rows 3i..3i+2 are branch i, from start state i
+        torch.testing.assert_close(chunked["observation"][::3], start["observation"])
+        with pytest.raises(ValueError, match="chunk_size must be >= 1 or None, got 0"):
+            branched_rollout(env, policy, start, horizon=1, chunk_size=0)
+
 
 def test_drop_nonfinite_keeps_finite_rows_in_order():
     rows = buffer_of(0.5, n=6)[:]

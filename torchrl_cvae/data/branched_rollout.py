@@ -17,13 +17,24 @@ def branched_rollout(
     policy: TensorDictModuleBase,
     start: TensorDictBase,
     horizon: int,
+    *,
+    chunk_size: int | None = 16384,
 ) -> TensorDictBase:
     """Roll ``policy`` out ``horizon`` steps in ``model_env`` from ``start`` and flatten.
 
     ``start`` holds ``observation`` of shape ``[B, obs_dim]`` (e.g. a real-buffer sample). The
     policy samples (``ExplorationType.RANDOM``), as MBPO does, and terminated branches restart
-    from other start states (see :class:`~torchrl_cvae.envs.LearnedModelEnv`), so all ``B × k``
-    transitions are valid. Returns a ``[B * k]`` tensordict with :data:`TRANSITION_KEYS`.
+    from other start states of their chunk (see :class:`~torchrl_cvae.envs.LearnedModelEnv`), so
+    all ``B × k`` transitions are valid. Returns a ``[B * k]`` tensordict with
+    :data:`TRANSITION_KEYS`, branch after branch.
+
+    Keyword Args:
+        chunk_size: start states rolled out at a time. MBPO rolls out 100,000 at once; the
+            activations of a 200-wide layer are then 80 MB, out of cache, and the element-wise
+            work (activations, sampling, copies) waits on memory. In chunks the same rollouts
+            are 1.5-1.7x faster for both world models (``benchmarks/world_model_efficiency.py``).
+            The branches are independent, so chunking changes only which random numbers each
+            one draws. ``None``: all at once. Default: ``16384``.
 
     Examples:
         >>> from tensordict import TensorDict
@@ -41,14 +52,20 @@ def branched_rollout(
     """
     if horizon < 1:
         raise ValueError(f"horizon must be >= 1, got {horizon}.")
+    if chunk_size is not None and chunk_size < 1:
+        raise ValueError(f"chunk_size must be >= 1 or None, got {chunk_size}.")
+    starts = start.select("observation")
+    small = chunk_size is None or starts.shape[0] <= chunk_size  # (an empty batch: env's error)
+    chunks = [starts] if small else starts.split(chunk_size)
     with set_exploration_type(ExplorationType.RANDOM):
-        rollout = model_env.rollout(
-            horizon,
-            policy=policy,
-            tensordict=start.select("observation"),
-            break_when_any_done=False,
-        )
-    return rollout.select(*TRANSITION_KEYS).reshape(-1).rename(None)
+        rollouts = [
+            model_env.rollout(horizon, policy=policy, tensordict=chunk, break_when_any_done=False)
+            .select(*TRANSITION_KEYS)
+            .reshape(-1)
+            .rename(None)
+            for chunk in chunks
+        ]
+    return rollouts[0] if len(rollouts) == 1 else torch.cat(rollouts)
 
 
 def drop_nonfinite(transitions: TensorDictBase) -> tuple[TensorDictBase, int]:
