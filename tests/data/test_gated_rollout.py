@@ -132,6 +132,49 @@ def test_when_every_branch_terminates_the_rollout_ends():
     assert out.shape == (4,) and kept.tolist() == [1.0, 0.0, 0.0]
 
 
+def make_deterministic_env(termination_fn=None):
+    """A world model with no randomness (s' = 0.9 s + sum(a), r = sum(s)) and a fixed policy."""
+    from tensordict.nn import TensorDictModule
+    from torch import nn
+    from torchrl.data import Bounded, Unbounded
+
+    from torchrl_cvae.envs import LearnedModelEnv
+
+    class Linear(nn.Module):
+        def __init__(self):
+            super().__init__()
+            self.step_module = TensorDictModule(
+                lambda o, a: (0.9 * o + a.sum(-1, keepdim=True), o.sum(-1, keepdim=True)),
+                in_keys=["observation", "action"],
+                out_keys=[("prediction", "observation"), ("prediction", "reward")],
+            )
+
+    env = LearnedModelEnv(
+        Linear(),
+        observation_spec=Unbounded(shape=(3,)),
+        action_spec=Bounded(-1.0, 1.0, shape=(2,)),
+        termination_fn=termination_fn,
+    )
+    policy = TensorDictModule(
+        lambda o: torch.tanh(o[..., :2]), in_keys=["observation"], out_keys=["action"]
+    )
+    return env, policy
+
+
+def test_in_chunks_the_gated_rollout_is_the_same():
+    env, policy = make_deterministic_env(lambda o, a, n: n[..., 1:2] > 0.5)
+    start = TensorDict(observation=torch.randn(50, 3), batch_size=[50])
+    runs = [
+        gated_rollout(env, policy, start, 4, M2ACGate(horizon=4), first_coordinate, chunk_size=c)
+        for c in (None, 7)  # 7: steps of 50, 25, ... live branches in uneven pieces
+    ]
+    (whole, kept_whole), (chunked, kept_chunked) = runs
+    assert whole["next", "terminated"].any() and whole.shape[0] > 2 * 7
+    assert torch.equal(kept_whole, kept_chunked) and (whole == chunked).all()
+    with pytest.raises(ValueError, match="chunk_size must be >= 1 or None, got 0"):
+        gated_rollout(env, policy, start, 1, M2ACGate(horizon=1), first_coordinate, chunk_size=0)
+
+
 def test_uncertainty_signal_of_the_world_model():
     env, policy = make_env()
     score = uncertainty_signal(env.world_model, "latent_spread", num_draws=3)

@@ -10,6 +10,9 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from torchrl_cvae.data.mixed_batch import TRANSITION_KEYS
 
+#: Start states rolled out at a time (see :func:`branched_rollout`'s ``chunk_size``).
+ROLLOUT_CHUNK_SIZE = 16384
+
 
 @torch.no_grad()
 def branched_rollout(
@@ -18,7 +21,7 @@ def branched_rollout(
     start: TensorDictBase,
     horizon: int,
     *,
-    chunk_size: int | None = 16384,
+    chunk_size: int | None = ROLLOUT_CHUNK_SIZE,
 ) -> TensorDictBase:
     """Roll ``policy`` out ``horizon`` steps in ``model_env`` from ``start`` and flatten.
 
@@ -34,7 +37,7 @@ def branched_rollout(
             work (activations, sampling, copies) waits on memory. In chunks the same rollouts
             are 1.5-1.7x faster for both world models (``benchmarks/world_model_efficiency.py``).
             The branches are independent, so chunking changes only which random numbers each
-            one draws. ``None``: all at once. Default: ``16384``.
+            one draws. ``None``: all at once. Default: :data:`ROLLOUT_CHUNK_SIZE` (16,384).
 
     Examples:
         >>> from tensordict import TensorDict
@@ -52,11 +55,7 @@ def branched_rollout(
     """
     if horizon < 1:
         raise ValueError(f"horizon must be >= 1, got {horizon}.")
-    if chunk_size is not None and chunk_size < 1:
-        raise ValueError(f"chunk_size must be >= 1 or None, got {chunk_size}.")
-    starts = start.select("observation")
-    small = chunk_size is None or starts.shape[0] <= chunk_size  # (an empty batch: env's error)
-    chunks = [starts] if small else starts.split(chunk_size)
+    chunks = in_chunks(start.select("observation"), chunk_size)
     with set_exploration_type(ExplorationType.RANDOM):
         rollouts = [
             model_env.rollout(horizon, policy=policy, tensordict=chunk, break_when_any_done=False)
@@ -66,6 +65,19 @@ def branched_rollout(
             for chunk in chunks
         ]
     return rollouts[0] if len(rollouts) == 1 else torch.cat(rollouts)
+
+
+def in_chunks(batch: TensorDictBase, chunk_size: int | None) -> list[TensorDictBase]:
+    """``batch`` split along its first dim into pieces of ``chunk_size`` (``None``: one piece).
+
+    A batch no larger than one chunk, an empty one included, stays one piece, so that an empty
+    batch meets the env's own error.
+    """
+    if chunk_size is not None and chunk_size < 1:
+        raise ValueError(f"chunk_size must be >= 1 or None, got {chunk_size}.")
+    if chunk_size is None or batch.shape[0] <= chunk_size:
+        return [batch]
+    return list(batch.split(chunk_size))
 
 
 def drop_nonfinite(transitions: TensorDictBase) -> tuple[TensorDictBase, int]:

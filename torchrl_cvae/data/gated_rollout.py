@@ -18,6 +18,7 @@ from tensordict.nn import TensorDictModuleBase
 from torchrl.envs import EnvBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
+from torchrl_cvae.data.branched_rollout import ROLLOUT_CHUNK_SIZE, in_chunks
 from torchrl_cvae.data.mixed_batch import TRANSITION_KEYS
 
 __all__ = ["RolloutGate", "gated_rollout"]
@@ -50,6 +51,8 @@ def gated_rollout(
     horizon: int,
     gate: RolloutGate,
     uncertainty_fn: UncertaintyFn,
+    *,
+    chunk_size: int | None = ROLLOUT_CHUNK_SIZE,
 ) -> tuple[TensorDictBase, torch.Tensor]:
     """Roll ``policy`` out up to ``horizon`` steps from ``start``, keeping what ``gate`` trusts.
 
@@ -58,6 +61,11 @@ def gated_rollout(
     their (s, a), the gate picks the kept ones and only those are stepped through ``model_env``.
     A branch that is not kept, or whose step terminates, stops; terminated branches are not
     restarted.
+
+    Keyword Args:
+        chunk_size: branches the policy and the model step at a time, as in
+            :func:`~torchrl_cvae.data.branched_rollout` (the gate still sees every branch's
+            uncertainty at once). ``None``: all at once. Default: :data:`ROLLOUT_CHUNK_SIZE`.
 
     Returns:
         The kept transitions, a ``[M]`` tensordict with :data:`TRANSITION_KEYS` (``M ≤ B ×
@@ -81,6 +89,12 @@ def gated_rollout(
     """
     if horizon < 1:
         raise ValueError(f"horizon must be >= 1, got {horizon}.")
+    in_chunks(start, chunk_size)  # checks chunk_size before any work
+
+    def chunked(fn, td: TensorDictBase) -> TensorDictBase:
+        pieces = [fn(piece) for piece in in_chunks(td, chunk_size)]
+        return pieces[0] if len(pieces) == 1 else torch.cat(pieces)
+
     gate.begin(horizon)
     obs = start["observation"].clone()
     num = obs.shape[0]
@@ -89,7 +103,7 @@ def gated_rollout(
     with set_exploration_type(ExplorationType.RANDOM):
         for step in range(horizon):
             live = alive.nonzero().squeeze(-1)
-            td = policy(TensorDict(observation=obs[live], batch_size=live.shape))
+            td = chunked(policy, TensorDict(observation=obs[live], batch_size=live.shape))
             uncertainty = torch.full((num,), float("inf"), device=obs.device)
             if live.numel():
                 uncertainty[live] = uncertainty_fn(td["observation"], td["action"]).reshape(-1)
@@ -101,7 +115,7 @@ def gated_rollout(
                     pieces.append(model_env.step(td[:1]).select(*TRANSITION_KEYS)[:0])
                 shares.extend([0.0] * (horizon - step))
                 break
-            stepped = model_env.step(td[kept[live]])
+            stepped = chunked(model_env.step, td[kept[live]])
             pieces.append(stepped.select(*TRANSITION_KEYS))
             shares.append(float(kept.sum()) / num)
             rows = kept.nonzero().squeeze(-1)
