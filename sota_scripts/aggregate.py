@@ -44,15 +44,19 @@ DEFAULT_THRESHOLDS = {"inverted_pendulum": 140.0}
 RETURN = "eval/return_mean"
 
 
+#: What ``gate.signal: null`` meant in the config of a run made before the signal was written
+#: into it (2026-12-18): the CVAE's default was then ``latent_gjs``. Newer configs name it.
+LEGACY_GATE_SIGNALS = {"cvae": "latent_gjs", "ensemble": "gjs"}
+
+
 def run_label(cfg) -> str:
-    """The method a run's config names: its algorithm, its rollout gate when it has one
-    (``cvae_mbpo+macura``) with the gate's signal when one is chosen
-    (``cvae_mbpo+macura(decoder_variance)``), and its ``variant`` when it names one
+    """The method a run's config names: its algorithm, its rollout gate and the gate's signal when
+    it has one (``cvae_mbpo+macura(decoder_variance)``), and its ``variant`` when it names one
     (``cvae_mbpo:k10``), so that gated, ungated and changed runs of one algorithm stay apart."""
     label, gate, variant = cfg.algorithm.name, cfg.get("gate"), cfg.get("variant")
     if gate is not None:
-        signal = gate.get("signal")
-        label = f"{label}+{gate.name}" + ("" if signal is None else f"({signal})")
+        signal = gate.get("signal") or LEGACY_GATE_SIGNALS[cfg.model.name]
+        label = f"{label}+{gate.name}({signal})"
     return label if variant is None else f"{label}:{variant}"
 
 

@@ -28,7 +28,7 @@ from omegaconf import DictConfig
 from tensordict.nn import TensorDictModuleBase
 from torchrl.envs import EnvBase
 
-from torchrl_cvae import CVAE, CVAEWorldModel, EnsembleWorldModel
+from torchrl_cvae import CVAEWorldModel, EnsembleWorldModel
 from torchrl_cvae.data import M2ACGate, MACURAGate, ModelRollout
 from torchrl_cvae.envs import LearnedModelEnv, get_task, get_termination_fn
 from torchrl_cvae.evaluation import uncertainty_signal
@@ -176,12 +176,10 @@ def make_rollout(cfg: DictConfig, model_env: LearnedModelEnv) -> ModelRollout:
     g = cfg.gate
     if g is None:
         return ModelRollout()
-    world_model = model_env.world_model
-    signal = g.signal or ("latent_gjs" if isinstance(world_model, CVAE) else "gjs")
     gate = MACURAGate(g.xi, g.zeta, history=g.history) if g.name == "macura" else M2ACGate()
     return ModelRollout(
         gate,
-        uncertainty_signal(world_model, signal, num_draws=g.draws),
+        uncertainty_signal(model_env.world_model, g.signal, num_draws=g.draws),  # validate named it
         max_horizon=max(cfg.task.rollout_schedule[2:]),
     )
 

@@ -23,7 +23,12 @@ from omegaconf import MISSING, DictConfig, OmegaConf
 from omegaconf.errors import ConfigKeyError, OmegaConfBaseException
 
 from torchrl_cvae.envs.tasks import TASKS
-from torchrl_cvae.evaluation import CVAE_SIGNALS, ENSEMBLE_SIGNALS
+from torchrl_cvae.evaluation import (
+    CVAE_GATE_SIGNAL,
+    CVAE_SIGNALS,
+    ENSEMBLE_GATE_SIGNAL,
+    ENSEMBLE_SIGNALS,
+)
 
 
 class ConfigError(ValueError):
@@ -332,9 +337,10 @@ def _check_values(typed: DictConfig) -> None:
             )
     gate = typed.gate
     if gate is not None:
-        signals = CVAE_SIGNALS if model.name == "cvae" else ENSEMBLE_SIGNALS
-        if gate.signal is not None:
-            _choice("gate.signal", gate.signal, set(signals))
+        cvae = model.name == "cvae"
+        if gate.signal is None:  # resolved here, so that the run's config.yaml names it
+            gate.signal = CVAE_GATE_SIGNAL if cvae else ENSEMBLE_GATE_SIGNAL
+        _choice("gate.signal", gate.signal, set(CVAE_SIGNALS if cvae else ENSEMBLE_SIGNALS))
         _at_least("gate.draws", gate.draws, 2)
     if gate is not None and gate.name == "macura":
         positive.append("gate.xi")

@@ -43,6 +43,7 @@ def write_run(
     run = root / task / name / f"seed{seed}"
     run.mkdir(parents=True)
     gate_yaml = "null" if gate is None else f"\n  name: {gate}\n  signal: {signal or 'null'}"
+    gate_yaml += "\nmodel:\n  name: cvae"
     variant_yaml = "" if variant is None else f"variant: {variant}\n"  # old runs have no key
     (run / "config.yaml").write_text(
         f"seed: {seed}\ntask:\n  name: {task}\nalgorithm:\n  name: {algorithm}\ngate: {gate_yaml}\n"
@@ -137,7 +138,7 @@ def test_a_gated_run_is_its_own_method(tmp_path):
     runs = aggregate.load_runs([str(tmp_path)])
     assert dict(zip(runs.algorithm, runs["return"])) == {
         "a": 1,
-        "a+macura": 2,
+        "a+macura(latent_gjs)": 2,  # a config of before the signal was written: null
         "a+macura(decoder_variance)": 3,
     }
 
@@ -147,7 +148,11 @@ def test_a_variant_is_its_own_method(tmp_path):
     write_run(tmp_path, "reacher", "a", 0, [2], variant="k10")
     write_run(tmp_path, "reacher", "a", 0, [3], gate="macura", variant="dv")
     runs = aggregate.load_runs([str(tmp_path)])
-    assert dict(zip(runs.algorithm, runs["return"])) == {"a": 1, "a:k10": 2, "a+macura:dv": 3}
+    assert dict(zip(runs.algorithm, runs["return"])) == {
+        "a": 1,
+        "a:k10": 2,
+        "a+macura(latent_gjs):dv": 3,
+    }
 
 
 def test_costs_up_to_the_last_step_all_seeds_reached(tmp_path):
@@ -168,7 +173,7 @@ def test_costs_up_to_the_last_step_all_seeds_reached(tmp_path):
     write_run(tmp_path, "ip", "sac", 0, [1, 2, 3], wall_time=[1, 2, 3])
     runs = aggregate.load_runs([str(tmp_path)], columns=tuple(aggregate.COST_COLUMNS.values()))
     costs = aggregate.run_costs(runs).set_index("algorithm")
-    gated_row, sac = costs.loc["a+macura"], costs.loc["sac"]
+    gated_row, sac = costs.loc["a+macura(latent_gjs)"], costs.loc["sac"]
     assert (gated_row.seeds, gated_row.env_steps) == (2, 200)  # seed 1 stopped at 200
     assert (gated_row.wall_time_mean, gated_row.wall_time_min, gated_row.wall_time_max) == (
         24.0,

@@ -76,7 +76,10 @@ def test_no_value_is_written_twice():
 
     import mbpo_config
 
-    schemas = [mbpo_config.RunConfig, *(c for part in mbpo_config.PARTS.values() for c in part.values())]
+    schemas = [
+        mbpo_config.RunConfig,
+        *(c for part in mbpo_config.PARTS.values() for c in part.values()),
+    ]
     schemas += [mbpo_config.TaskConfig, mbpo_config.RolloutConfig, mbpo_config.LoggerConfig]
     for schema in schemas:
         for f in dataclasses.fields(schema):
@@ -90,7 +93,10 @@ def test_no_value_is_written_twice():
             ["+policy.not_a_key=1"],
             r"unknown key 'policy.not_a_key'; the keys of policy are \['alpha_init', ",
         ),
-        (["+foo=1"], r"unknown key 'foo'; the keys of the config are \['adaptation', 'algorithm', "),
+        (
+            ["+foo=1"],
+            r"unknown key 'foo'; the keys of the config are \['adaptation', 'algorithm', ",
+        ),
         (
             ["policy.batch_size=large"],
             r"policy.batch_size: Value 'large' of type 'str' could not be converted to Integer",
@@ -108,8 +114,14 @@ def test_no_value_is_written_twice():
         (["eval_every=255"], r"eval_every=255 must be a multiple of frames_per_batch=10"),
         (["task.rollout_schedule=[1,15,0,1]"], r"task.rollout_schedule"),
         (["adaptation.update=decoder"], r"adaptation.update='decoder' is not allowed"),
-        (["algorithm=mbpo", "+model.latent_dim=3"], r"unknown key 'model.latent_dim'; the keys of model"),
-        (["algorithm=mbpo", "model.num_elites=9"], r"model.num_elites=9 must be in \[1, model.num_members=7\]"),
+        (
+            ["algorithm=mbpo", "+model.latent_dim=3"],
+            r"unknown key 'model.latent_dim'; the keys of model",
+        ),
+        (
+            ["algorithm=mbpo", "model.num_elites=9"],
+            r"model.num_elites=9 must be in \[1, model.num_members=7\]",
+        ),
         (["algorithm=sac", "model=cvae"], r"a world model \(model=...\) and its rollouts"),
         (["algorithm=sac", "adaptation=mmd"], r"adaptation=mmd needs a world model; algorithm=sac"),
         (["algorithm=cvae_no_adapt", "model.name=gru"], r"model.name='gru' is not allowed"),
@@ -147,6 +159,12 @@ def test_validated_config_is_plain_and_resolved():
     cfg = validate(composed("seed=3"))
     assert "${" not in OmegaConf.to_yaml(cfg)
     assert cfg.run_dir == "runs/inverted_pendulum/cvae_mbpo/seed3"
+
+
+def test_a_gates_default_signal_is_written_into_the_config():
+    assert validate(composed("gate=macura")).gate.signal == "decoder_variance"
+    assert validate(composed("gate=m2ac", "algorithm=mbpo")).gate.signal == "gjs"
+    assert validate(composed("gate=macura", "gate.signal=latent_gjs")).gate.signal == "latent_gjs"
 
 
 def test_a_variant_name_is_kept():

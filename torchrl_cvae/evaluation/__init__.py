@@ -2,7 +2,9 @@
 and rollout gates."""
 
 from torchrl_cvae.evaluation.uncertainty import (
+    CVAE_GATE_SIGNAL,
     CVAE_SIGNALS,
+    ENSEMBLE_GATE_SIGNAL,
     ENSEMBLE_SIGNALS,
     cvae_uncertainty,
     ensemble_uncertainty,
@@ -10,7 +12,9 @@ from torchrl_cvae.evaluation.uncertainty import (
 )
 
 __all__ = [
+    "CVAE_GATE_SIGNAL",
     "CVAE_SIGNALS",
+    "ENSEMBLE_GATE_SIGNAL",
     "ENSEMBLE_SIGNALS",
     "cvae_uncertainty",
     "ensemble_uncertainty",

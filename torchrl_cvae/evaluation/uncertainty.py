@@ -50,7 +50,9 @@ from torchrl_cvae.modules.ensemble import GaussianEnsemble
 from torchrl_cvae.objectives.functional import gaussian_kl, geometric_js
 
 __all__ = [
+    "CVAE_GATE_SIGNAL",
     "CVAE_SIGNALS",
+    "ENSEMBLE_GATE_SIGNAL",
     "ENSEMBLE_SIGNALS",
     "cvae_uncertainty",
     "ensemble_uncertainty",
@@ -61,6 +63,12 @@ __all__ = [
 CVAE_SIGNALS = ("decoder_variance", "prior_variance", "latent_spread", "latent_gjs", "encoder_kl")
 #: The signal keys of :func:`ensemble_uncertainty`.
 ENSEMBLE_SIGNALS = ("disagreement", "gjs", "aleatoric_variance")
+#: A rollout gate's signal when none is named. The ensemble's is MACURA's. The CVAE's is the one
+#: that ranked the true error best in calibration on InvertedPendulum, Reacher and Hopper
+#: (README, "Beyond the paper"); ``latent_gjs``, MACURA's score over latent draws, was at chance
+#: on all three.
+CVAE_GATE_SIGNAL = "decoder_variance"
+ENSEMBLE_GATE_SIGNAL = "gjs"
 
 
 def _check(observation: torch.Tensor, action: torch.Tensor, obs_dim: int, act_dim: int) -> None:
