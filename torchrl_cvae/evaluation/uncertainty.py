@@ -63,8 +63,8 @@ __all__ = [
 CVAE_SIGNALS = ("decoder_variance", "prior_variance", "latent_spread", "latent_gjs", "encoder_kl")
 #: The signal keys of :func:`ensemble_uncertainty`.
 ENSEMBLE_SIGNALS = ("disagreement", "gjs", "aleatoric_variance")
-#: A rollout gate's signal when none is named. The ensemble's is MACURA's. The CVAE's is the one
-#: that ranked the true error best in calibration on InvertedPendulum, Reacher and Hopper
+#: A rollout gate's signal when none is named. The ensemble's is MACURA's. The CVAE's ranked the
+#: true error best in calibration on Reacher and Hopper, and near the best on InvertedPendulum
 #: (README, "Beyond the paper"); ``latent_gjs``, MACURA's score over latent draws, was at chance
 #: on all three.
 CVAE_GATE_SIGNAL = "decoder_variance"
