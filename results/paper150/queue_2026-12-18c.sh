@@ -74,6 +74,26 @@ chain_after_calibration() {
         hydra.sweep.dir=results/paper150/sweeps/hopper_macura \
         > results/paper150/sweep_hopper_macura.log 2>&1
 }
+# At 09:20 the Hopper calibration had found the CVAE's decoder variance its best signal by far
+# (AUROC 0.89-0.96), and the CVAE's default gate signal became decoder_variance (code 1055889). The
+# waiting shells of chain_dv and chain_after_calibration were stopped (the Reacher run went on),
+# so that Hopper's gated run uses that signal and comes before InvertedPendulum's:
+chain_hopper_dv() {  # $1: the pid of chain_k10's shell
+    while kill -0 "$1" 2>/dev/null; do sleep 30; done
+    $PY sota_scripts/cvae_mbpo.py -m hydra/launcher=local hydra.launcher.n_jobs=1 task=hopper \
+        algorithm=cvae_mbpo gate=macura gate.signal=decoder_variance seed=0 \
+        'task.rollout_schedule=[1,15,10,10]' total_frames=7000 resume=auto "$GATED_DV" \
+        hydra.sweep.dir=results/paper150/sweeps/hopper_macura_dv \
+        > results/paper150/sweep_hopper_macura_dv.log 2>&1
+}
+chain_ip_dv() {  # $1: the pid of the Reacher run
+    while kill -0 "$1" 2>/dev/null; do sleep 30; done
+    $PY sota_scripts/cvae_mbpo.py -m hydra/launcher=local hydra.launcher.n_jobs=1 \
+        task=inverted_pendulum algorithm=cvae_mbpo gate=macura gate.signal=decoder_variance \
+        seed=0,1 'task.rollout_schedule=[1,15,10,10]' total_frames=5000 resume=auto "$GATED_DV" \
+        hydra.sweep.dir=results/paper150/sweeps/inverted_pendulum_macura_dv \
+        > results/paper150/sweep_inverted_pendulum_macura_dv.log 2>&1
+}
 if [ $# -gt 0 ]; then
     "$@"
 fi
