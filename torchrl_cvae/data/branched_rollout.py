@@ -35,7 +35,8 @@ def branched_rollout(
         chunk_size: start states rolled out at a time. MBPO rolls out 100,000 at once; the
             activations of a 200-wide layer are then 80 MB, out of cache, and the element-wise
             work (activations, sampling, copies) waits on memory. In chunks the same rollouts
-            are 1.5-1.7x faster for both world models (``benchmarks/world_model_efficiency.py``).
+            were 1.27x (CVAE) and 1.28x (ensemble) faster at Hopper sizes, 1 thread
+            (``benchmarks/results/world_model_rollouts_chunked_1thread.json``).
             The branches are independent, so chunking changes only which random numbers each
             one draws. ``None``: all at once. Default: :data:`ROLLOUT_CHUNK_SIZE` (16,384).
 
