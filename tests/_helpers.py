@@ -18,15 +18,18 @@ def make_tiny_cvae(obs_dim: int = 3, act_dim: int = 2, **kwargs) -> CVAE:
     return CVAE(obs_dim, act_dim, **cells)
 
 
-def make_tiny_model_env(termination_fn=None):
-    """A tiny ``CVAEWorldModel`` (obs 3, action 2 in [-1, 1]) and a deterministic policy on it."""
+def make_tiny_model_env(termination_fn=None, world_model=None):
+    """A tiny world-model env (obs 3, action 2 in [-1, 1]) and a deterministic policy on it: a
+    ``CVAEWorldModel``, or a ``LearnedModelEnv`` around ``world_model`` when one is given."""
     from tensordict.nn import TensorDictModule
     from torchrl.data import Bounded, Unbounded
 
     from torchrl_cvae import CVAEWorldModel
+    from torchrl_cvae.envs import LearnedModelEnv
 
-    env = CVAEWorldModel(
-        make_tiny_cvae(3, 2),
+    env_class = CVAEWorldModel if world_model is None else LearnedModelEnv
+    env = env_class(
+        make_tiny_cvae(3, 2) if world_model is None else world_model,
         observation_spec=Unbounded(shape=(3,)),
         action_spec=Bounded(-1.0, 1.0, shape=(2,)),
         termination_fn=termination_fn,

@@ -136,9 +136,6 @@ def make_deterministic_env(termination_fn=None):
     """A world model with no randomness (s' = 0.9 s + sum(a), r = sum(s)) and a fixed policy."""
     from tensordict.nn import TensorDictModule
     from torch import nn
-    from torchrl.data import Bounded, Unbounded
-
-    from torchrl_cvae.envs import LearnedModelEnv
 
     class Linear(nn.Module):
         def __init__(self):
@@ -149,16 +146,7 @@ def make_deterministic_env(termination_fn=None):
                 out_keys=[("prediction", "observation"), ("prediction", "reward")],
             )
 
-    env = LearnedModelEnv(
-        Linear(),
-        observation_spec=Unbounded(shape=(3,)),
-        action_spec=Bounded(-1.0, 1.0, shape=(2,)),
-        termination_fn=termination_fn,
-    )
-    policy = TensorDictModule(
-        lambda o: torch.tanh(o[..., :2]), in_keys=["observation"], out_keys=["action"]
-    )
-    return env, policy
+    return make_tiny_model_env(termination_fn, world_model=Linear())
 
 
 def test_in_chunks_the_gated_rollout_is_the_same():

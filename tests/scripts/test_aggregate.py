@@ -131,28 +131,18 @@ def test_the_same_seed_twice_is_refused(tmp_path):
         aggregate.load_runs([str(tmp_path)])
 
 
-def test_a_gated_run_is_its_own_method(tmp_path):
-    write_run(tmp_path, "reacher", "a", 0, [1])
-    write_run(tmp_path, "reacher", "a", 0, [2], gate="macura")
-    write_run(tmp_path, "reacher", "a", 0, [3], gate="macura", signal="decoder_variance")
-    runs = aggregate.load_runs([str(tmp_path)])
-    assert dict(zip(runs.algorithm, runs["return"])) == {
-        "a": 1,
-        "a+macura(latent_gjs)": 2,  # a config of before the signal was written: null
-        "a+macura(decoder_variance)": 3,
+def test_a_gated_or_changed_run_is_its_own_method(tmp_path):
+    runs = {  # label: how the run was configured
+        "a": {},
+        "a+macura(latent_gjs)": dict(gate="macura"),  # a config of before the signal was written
+        "a+macura(decoder_variance)": dict(gate="macura", signal="decoder_variance"),
+        "a:k10": dict(variant="k10"),
+        "a+macura(latent_gjs):dv": dict(gate="macura", variant="dv"),
     }
-
-
-def test_a_variant_is_its_own_method(tmp_path):
-    write_run(tmp_path, "reacher", "a", 0, [1])
-    write_run(tmp_path, "reacher", "a", 0, [2], variant="k10")
-    write_run(tmp_path, "reacher", "a", 0, [3], gate="macura", variant="dv")
-    runs = aggregate.load_runs([str(tmp_path)])
-    assert dict(zip(runs.algorithm, runs["return"])) == {
-        "a": 1,
-        "a:k10": 2,
-        "a+macura(latent_gjs):dv": 3,
-    }
+    for value, how in enumerate(runs.values()):
+        write_run(tmp_path, "reacher", "a", 0, [value], **how)
+    loaded = aggregate.load_runs([str(tmp_path)])
+    assert dict(zip(loaded.algorithm, loaded["return"])) == {k: i for i, k in enumerate(runs)}
 
 
 def test_costs_up_to_the_last_step_all_seeds_reached(tmp_path):
