@@ -94,6 +94,14 @@ chain_ip_dv() {  # $1: the pid of the Reacher run
         hydra.sweep.dir=results/paper150/sweeps/inverted_pendulum_macura_dv \
         > results/paper150/sweep_inverted_pendulum_macura_dv.log 2>&1
 }
+# As launched: chain_hopper at 08:00, chain_k10 at 08:03, chain_dv at 08:08, chain_reacher at 08:27
+# (both stopped at 08:45 before their runs began), chain_after_calibration at 08:45 (its shell
+# stopped at 09:20, after its Reacher run had begun), chain_hopper_dv and chain_ip_dv at 09:21.
+# Finished: Hopper ungated (08:42), the Hopper calibration (09:07), k = 10 seeds 0 (08:47) and 1
+# (09:23), Reacher gated (09:42), Hopper gated (09:58), InvertedPendulum gated seed 0 (10:13).
+# chain_ip_dv's seed 1 was stopped (SIGTERM) at 10:14, at 0 env steps, and its folder removed:
+# it is for the next session. The aggregates afterwards: the README's "Gated rollouts against
+# ungated ones".
 if [ $# -gt 0 ]; then
     "$@"
 fi
