@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import torch
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
@@ -56,29 +58,34 @@ def branched_rollout(
     """
     if horizon < 1:
         raise ValueError(f"horizon must be >= 1, got {horizon}.")
-    chunks = in_chunks(start.select("observation"), chunk_size)
+    def roll(chunk: TensorDictBase) -> TensorDictBase:
+        rollout = model_env.rollout(
+            horizon, policy=policy, tensordict=chunk, break_when_any_done=False
+        )
+        return rollout.select(*TRANSITION_KEYS).reshape(-1).rename(None)
+
     with set_exploration_type(ExplorationType.RANDOM):
-        rollouts = [
-            model_env.rollout(horizon, policy=policy, tensordict=chunk, break_when_any_done=False)
-            .select(*TRANSITION_KEYS)
-            .reshape(-1)
-            .rename(None)
-            for chunk in chunks
-        ]
-    return rollouts[0] if len(rollouts) == 1 else torch.cat(rollouts)
+        return map_in_chunks(roll, start.select("observation"), chunk_size)
 
 
-def in_chunks(batch: TensorDictBase, chunk_size: int | None) -> list[TensorDictBase]:
-    """``batch`` split along its first dim into pieces of ``chunk_size`` (``None``: one piece).
-
-    A batch no larger than one chunk, an empty one included, stays one piece, so that an empty
-    batch meets the env's own error.
-    """
+def check_chunk_size(chunk_size: int | None) -> None:
     if chunk_size is not None and chunk_size < 1:
         raise ValueError(f"chunk_size must be >= 1 or None, got {chunk_size}.")
+
+
+def map_in_chunks(
+    fn: Callable[[TensorDictBase], TensorDictBase], batch: TensorDictBase, chunk_size: int | None
+) -> TensorDictBase:
+    """``fn`` applied to ``batch`` in pieces of ``chunk_size`` along its first dim, the results
+    concatenated in order (``None``: one piece).
+
+    A batch no larger than one chunk, an empty one included, is one piece, so that an empty
+    batch meets the env's own error.
+    """
+    check_chunk_size(chunk_size)
     if chunk_size is None or batch.shape[0] <= chunk_size:
-        return [batch]
-    return list(batch.split(chunk_size))
+        return fn(batch)
+    return torch.cat([fn(piece) for piece in batch.split(chunk_size)])
 
 
 def drop_nonfinite(transitions: TensorDictBase) -> tuple[TensorDictBase, int]:

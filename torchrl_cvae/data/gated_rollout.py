@@ -18,7 +18,11 @@ from tensordict.nn import TensorDictModuleBase
 from torchrl.envs import EnvBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
-from torchrl_cvae.data.branched_rollout import ROLLOUT_CHUNK_SIZE, in_chunks
+from torchrl_cvae.data.branched_rollout import (
+    ROLLOUT_CHUNK_SIZE,
+    check_chunk_size,
+    map_in_chunks,
+)
 from torchrl_cvae.data.mixed_batch import TRANSITION_KEYS
 
 __all__ = ["RolloutGate", "gated_rollout"]
@@ -89,12 +93,7 @@ def gated_rollout(
     """
     if horizon < 1:
         raise ValueError(f"horizon must be >= 1, got {horizon}.")
-    in_chunks(start, chunk_size)  # checks chunk_size before any work
-
-    def chunked(fn, td: TensorDictBase) -> TensorDictBase:
-        pieces = [fn(piece) for piece in in_chunks(td, chunk_size)]
-        return pieces[0] if len(pieces) == 1 else torch.cat(pieces)
-
+    check_chunk_size(chunk_size)  # before any work
     gate.begin(horizon)
     obs = start["observation"].clone()
     num = obs.shape[0]
@@ -103,7 +102,9 @@ def gated_rollout(
     with set_exploration_type(ExplorationType.RANDOM):
         for step in range(horizon):
             live = alive.nonzero().squeeze(-1)
-            td = chunked(policy, TensorDict(observation=obs[live], batch_size=live.shape))
+            td = map_in_chunks(
+                policy, TensorDict(observation=obs[live], batch_size=live.shape), chunk_size
+            )
             uncertainty = torch.full((num,), float("inf"), device=obs.device)
             if live.numel():
                 uncertainty[live] = uncertainty_fn(td["observation"], td["action"]).reshape(-1)
@@ -115,7 +116,7 @@ def gated_rollout(
                     pieces.append(model_env.step(td[:1]).select(*TRANSITION_KEYS)[:0])
                 shares.extend([0.0] * (horizon - step))
                 break
-            stepped = chunked(model_env.step, td[kept[live]])
+            stepped = map_in_chunks(model_env.step, td[kept[live]], chunk_size)
             pieces.append(stepped.select(*TRANSITION_KEYS))
             shares.append(float(kept.sum()) / num)
             rows = kept.nonzero().squeeze(-1)
