@@ -284,7 +284,8 @@ def plot_curves(
         for algorithm, pair in shown.groupby("algorithm"):
             curve = pair.groupby("env_steps")[value].agg(["mean", "min", "max", "count"])
             n = int(curve["count"].max())
-            (line,) = ax.plot(curve.index, curve["mean"], label=f"{algorithm} ({n} seeds)")
+            seeds = "1 seed" if n == 1 else f"{n} seeds"
+            (line,) = ax.plot(curve.index, curve["mean"], label=f"{algorithm} ({seeds})")
             ax.fill_between(
                 curve.index, curve["min"], curve["max"], alpha=0.2, color=line.get_color()
             )

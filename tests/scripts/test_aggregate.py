@@ -187,6 +187,17 @@ def test_curves_can_start_past_a_random_phase(sweep, tmp_path, monkeypatch):
     assert len(lines) == 4 and all(min(line.get_xdata()) == 200 for line in lines)
 
 
+def test_curve_labels_count_each_algorithms_seeds(tmp_path, monkeypatch):
+    write_run(tmp_path, "reacher", "cvae_mbpo", 0, [-50, -20])
+    for seed in (0, 1):
+        write_run(tmp_path, "reacher", "mbpo", seed, [-60, -30])
+    figures = []
+    monkeypatch.setattr(aggregate, "save_figure", lambda fig, path, dpi: figures.append(fig) or [])
+    aggregate.plot_curves(aggregate.load_runs([str(tmp_path)]), str(tmp_path))
+    labels = [line.get_label() for line in figures[0].axes[0].lines]
+    assert labels == ["cvae_mbpo (1 seed)", "mbpo (2 seeds)"]
+
+
 def test_the_command_writes_tables_figures_and_summary(sweep, tmp_path):
     out = tmp_path / "out"
     done = run_script("aggregate.py", sweep, "--out", out, "--reps", "500")
