@@ -17,7 +17,8 @@ algorithm without a world model skips the model block and learns on real data on
 
 Each evaluation appends a row to <run_dir>/metrics.csv (columns: mbpo_utils.csv_columns); the
 resolved config is <run_dir>/config.yaml, the checkpoint <run_dir>/checkpoint.pt, and
-<run_dir>/status.json says whether the run is running, finished or failed (sweep_status.py).
+<run_dir>/status.json says whether the run is running, finished or failed (sweep_status.py), and
+<run_dir>/provenance.jsonl holds the command, git commit and versions of each start and resume.
 """
 
 from __future__ import annotations
@@ -49,6 +50,7 @@ from mbpo_utils import (
     run_state,
 )
 from omegaconf import DictConfig
+from provenance import append_provenance, provenance_record
 from run_dir import RunError, RunFiles, RunStatus, load_run_checkpoint, prepare_run_dir, recorded
 from sweep_status import write_job_file
 from tqdm.auto import tqdm
@@ -75,6 +77,7 @@ def train(cfg: DictConfig) -> str:
         return cfg.run_dir
     if cfg.threads is not None:
         torch.set_num_threads(cfg.threads)
+    append_provenance(start.files.provenance, provenance_record(resumed=start.resume))
     with recorded(RunStatus(start.files, cfg)) as status:  # running, then finished or failed
         _train(cfg, start.files, start.resume, status)
     return cfg.run_dir

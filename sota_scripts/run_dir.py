@@ -1,11 +1,12 @@
 """The run folder of ``cvae_mbpo.py``: what a fresh start and a resume may find there, and what they write.
 
 A run folder holds ``config.yaml`` (the resolved config), ``metrics.csv`` (one row per
-evaluation), ``checkpoint.pt`` and ``status.json`` (running, finished or failed; read by
-``sweep_status.py``). Every refusal here is a :class:`RunError` whose one-line message names the
-file or the key and says what to do; the script prints it without a traceback. Nothing is written
-before every check has passed, and ``config.yaml`` is replaced atomically, so a kill at any moment
-leaves a folder that can be resumed (or, before the first checkpoint, started anew).
+evaluation), ``checkpoint.pt``, ``status.json`` (running, finished or failed; read by
+``sweep_status.py``) and ``provenance.jsonl`` (command, commit and versions of each start and
+resume: ``provenance.py``). Every refusal here is a :class:`RunError` whose one-line message
+names the file or the key and says what to do; the script prints it without a traceback. Nothing
+is written before every check has passed, and ``config.yaml`` is replaced atomically, so a kill at
+any moment leaves a folder that can be resumed (or, before the first checkpoint, started anew).
 """
 
 from __future__ import annotations
@@ -61,6 +62,10 @@ class RunFiles:
     def status(self) -> str:
         return os.path.join(self.run_dir, "status.json")
 
+    @property
+    def provenance(self) -> str:
+        return os.path.join(self.run_dir, "provenance.jsonl")
+
     def kept_checkpoint(self, env_steps: int) -> str:
         """The copy of the checkpoint kept at ``env_steps`` (config ``keep_checkpoints_at``)."""
         return os.path.join(self.run_dir, f"checkpoint_{env_steps}.pt")
@@ -86,7 +91,8 @@ def prepare_run_dir(cfg: DictConfig) -> RunStart:
     _check_folder_path(files.run_dir)
     if cfg.resume == "auto":
         if not os.path.isfile(files.checkpoint):
-            for stale in (files.metrics, files.status):  # a run killed before its 1st checkpoint
+            # a run killed before its first checkpoint: start it over, forgetting that start
+            for stale in (files.metrics, files.status, files.provenance):
                 if os.path.isfile(stale):
                     os.remove(stale)
             return _write_start(cfg, RunStart(files, resume=False))

@@ -15,6 +15,7 @@ sys.path.insert(0, str(ROOT / "sota_scripts"))
 import cvae_mbpo  # noqa: E402
 from mbpo_config import validate  # noqa: E402
 from mbpo_utils import BASE_COLUMNS, MODEL_LOOP_COLUMNS, TIME_COLUMNS  # noqa: E402
+from provenance import git_commit, read_provenance  # noqa: E402
 from run_dir import RunError  # noqa: E402
 
 
@@ -35,6 +36,10 @@ def test_smoke_preset_end_to_end(tmp_path):
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert f"results: {run_dir}/metrics.csv" in proc.stdout
     assert "eval_return=" in proc.stderr and "t_policy=" in proc.stderr  # the progress bar
+    (record,) = read_provenance(run_dir / "provenance.jsonl")
+    assert record["overrides"] == ["preset=smoke", f"run_dir={run_dir}", "progress=true"]
+    assert (record["commit"], record["dirty"]) == git_commit(str(ROOT))
+    assert record["versions"]["torch"] == torch.__version__ and not record["resumed"]
     frame = pd.read_csv(run_dir / "metrics.csv")
     columns = list(frame.columns)
     assert columns[: len(BASE_COLUMNS)] == list(BASE_COLUMNS)
@@ -89,6 +94,8 @@ def test_resume_equals_uninterrupted(tmp_path):
     cvae_mbpo.train(smoke_cfg(tmp_path / "split", "resume=true"))  # 2 more
     full, split = csv_without_times(tmp_path / "full"), csv_without_times(tmp_path / "split")
     assert split["env_steps"].tolist() == [100, 200, 300, 400]  # no duplicated row
+    starts = read_provenance(tmp_path / "split" / "provenance.jsonl")  # not the refused start
+    assert [record["resumed"] for record in starts] == [False, True]
     pd.testing.assert_frame_equal(full, split)
 
 

@@ -1,0 +1,60 @@
+"""provenance.jsonl: the commit, versions and command of each start of a run."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import torch
+
+ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT / "sota_scripts"))
+
+from provenance import (  # noqa: E402
+    append_provenance,
+    git_commit,
+    package_versions,
+    provenance_record,
+    read_provenance,
+)
+
+
+def git(repo, *args):
+    subprocess.run(
+        ["git", "-C", str(repo), "-c", "user.name=t", "-c", "user.email=t@t", *args],
+        check=True,
+        capture_output=True,
+    )
+
+
+def test_git_commit_and_whether_tracked_files_changed(tmp_path):
+    git(tmp_path, "init", "-q")
+    (tmp_path / "a.py").write_text("x = 1\n")
+    git(tmp_path, "add", "a.py")
+    git(tmp_path, "commit", "-q", "-m", "a")
+    head = subprocess.run(
+        ["git", "-C", str(tmp_path), "rev-parse", "HEAD"], capture_output=True, text=True
+    ).stdout.strip()
+    (tmp_path / "untracked.txt").write_text("results")  # outputs do not make the code dirty
+    assert git_commit(str(tmp_path)) == (head, False)
+    (tmp_path / "a.py").write_text("x = 2\n")
+    assert git_commit(str(tmp_path)) == (head, True)
+
+
+def test_outside_a_git_checkout_the_commit_is_unknown(tmp_path):
+    assert git_commit(str(tmp_path)) == (None, None)
+
+
+def test_versions_of_installed_and_missing_packages():
+    versions = package_versions(("torch", "no-such-distribution-xyz"))
+    assert versions == {"torch": torch.__version__, "no-such-distribution-xyz": None}
+
+
+def test_records_append_one_line_per_start(tmp_path):
+    path = tmp_path / "provenance.jsonl"
+    assert read_provenance(path) == []
+    for resumed in (False, True):
+        append_provenance(path, provenance_record(resumed=resumed))
+    first, second = read_provenance(path)
+    assert (first["resumed"], second["resumed"]) == (False, True)
+    assert first["overrides"] is None  # no Hydra app runs here
+    assert first["torch_threads"] == torch.get_num_threads() and first["argv"] == sys.argv
