@@ -21,6 +21,9 @@ Reads every run folder under the given paths (``config.yaml`` for task, algorith
 * ``costs.csv``: per task and algorithm, up to the last step all its seeds reached: wall time
   (mean, min, max over seeds), seconds in model rollouts, and a rollout gate's kept share and
   mean branch length.
+* ``provenance.csv``: per run, how many times it was started or resumed, the commits it ran on
+  (``+dirty`` where tracked files differed) and the torch and torchrl versions of its last start,
+  from its ``provenance.jsonl`` ("not recorded" for runs older than that file).
 * ``curves_<task>.png`` and ``.pdf``: mean return against env steps with the min-max band over
   seeds, one line per algorithm, SAC's final return (mean over seeds) as a dashed line.
 * ``summary.md``: the tables and the command.
@@ -38,6 +41,7 @@ import numpy as np
 import pandas as pd
 from figure_files import command_of, save_figure
 from omegaconf import OmegaConf
+from provenance import read_provenance
 
 #: Returns that count as solved, by task (150-step episodes: InvertedPendulum's maximum is 150).
 DEFAULT_THRESHOLDS = {"inverted_pendulum": 140.0}
@@ -157,6 +161,32 @@ def run_costs(runs: pd.DataFrame) -> pd.DataFrame:
                 .mean(),
                 kept_share_mean=per_seed[COST_COLUMNS["kept_share"]].mean().mean(),
                 mean_length_mean=per_seed[COST_COLUMNS["mean_length"]].mean().mean(),
+            )
+        )
+    return pd.DataFrame(out)
+
+
+def run_provenance(runs: pd.DataFrame) -> pd.DataFrame:
+    """Per run: its starts and resumes, the commits they ran (short, in order, ``+dirty`` where
+    tracked files differed), and the torch and torchrl versions of its last start."""
+
+    def code(record: dict) -> str:
+        commit = record.get("commit")
+        return "unknown" if commit is None else commit[:7] + ("+dirty" if record["dirty"] else "")
+
+    out = []
+    for (task, algorithm, seed), run in runs.groupby(["task", "algorithm", "seed"]):
+        records = read_provenance(os.path.join(run.run_dir.iloc[0], "provenance.jsonl"))
+        versions = records[-1]["versions"] if records else {}
+        out.append(
+            dict(
+                task=task,
+                algorithm=algorithm,
+                seed=seed,
+                starts=len(records),
+                commits=" ".join(dict.fromkeys(map(code, records))) or "not recorded",
+                torch=versions.get("torch"),
+                torchrl=versions.get("torchrl"),
             )
         )
     return pd.DataFrame(out)
@@ -351,6 +381,7 @@ def main(argv: list[str] | None = None) -> None:
         "returns_at_steps": returns_at(runs, args.steps or common_steps(runs)),
         "steps_to_threshold": steps_to_threshold(runs, _parse_thresholds(args.threshold)),
         "costs": run_costs(runs),
+        "provenance": run_provenance(runs),
     }
     try:
         tables["iqm"] = iqm_table(runs, tuple(args.iqm_at), reps=args.reps)

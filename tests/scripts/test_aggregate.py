@@ -1,5 +1,6 @@
 """The aggregation of a sweep, on synthetic run folders whose answers are known."""
 
+import json
 import math
 import sys
 from pathlib import Path
@@ -198,11 +199,29 @@ def test_curve_labels_count_each_algorithms_seeds(tmp_path, monkeypatch):
     assert labels == ["cvae_mbpo (1 seed)", "mbpo (2 seeds)"]
 
 
+def test_provenance_names_each_runs_commits_in_order(sweep):
+    run = sweep / "reacher" / "sac" / "seed1"
+    records = [("a" * 40, False, "2.13.0"), ("b" * 40, True, "2.13.0"), ("b" * 40, True, "2.14.1")]
+    lines = [
+        json.dumps(dict(commit=c, dirty=d, versions={"torch": t, "torchrl": "0.14.1"}))
+        for c, d, t in records
+    ]
+    (run / "provenance.jsonl").write_text("\n".join(lines) + "\n")
+    table = aggregate.run_provenance(aggregate.load_runs([str(sweep)])).set_index(
+        ["task", "algorithm", "seed"]
+    )
+    row = table.loc[("reacher", "sac", 1)]
+    assert (row.starts, row.commits, row.torch) == (3, "aaaaaaa bbbbbbb+dirty", "2.14.1")
+    older = table.loc[("reacher", "sac", 0)]
+    assert (older.starts, older.commits) == (0, "not recorded") and older.torch is None
+
+
 def test_the_command_writes_tables_figures_and_summary(sweep, tmp_path):
     out = tmp_path / "out"
     done = run_script("aggregate.py", sweep, "--out", out, "--reps", "500")
     assert done.returncode == 0, done.stderr
     names = ("returns_at_steps.csv", "steps_to_threshold.csv", "iqm.csv", "costs.csv")
+    names += ("provenance.csv",)
     for name in (*names, "summary.md"):
         assert (out / name).stat().st_size > 0
     for task in RETURNS:
