@@ -20,9 +20,11 @@ chain_swimmer() {  # $1: algorithm, $2: total_frames, $3: seeds
 }
 # Launched at 11:18:
 #   chain_swimmer cvae_mbpo 4000 0,1,2 &  chain_swimmer cvae_no_adapt 4000 0,1,2 &
-# Stage 2, launched at 11:34: each chain, once its stage 1 is done ($1: the pid of its shell),
-# extends its three runs to 7,500 env steps (the default total_frames):
-#   chain_extend 2485 cvae_mbpo 7500 0,1,2 &  chain_extend 2487 cvae_no_adapt 7500 0,1,2 &
+# Stage 2: each chain, once its stage 1 is done ($1: the pid of its shell), extends its three
+# runs. Launched at 11:34 for 7,500 env steps; at 11:57, when a 4,000-step run had taken about
+# 17 minutes, the waiting shells were stopped and relaunched for 6,500, so that all three seeds
+# fit the session:
+#   chain_extend 2485 cvae_mbpo 6500 0,1,2 &  chain_extend 2487 cvae_no_adapt 6500 0,1,2 &
 chain_extend() {
     while kill -0 "$1" 2>/dev/null; do sleep 30; done
     chain_swimmer "$2" "$3" "$4"
