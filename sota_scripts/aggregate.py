@@ -22,7 +22,7 @@ Reads every run folder under the given paths (``config.yaml`` for task, algorith
   (mean, min, max over seeds), seconds in model rollouts, and a rollout gate's kept share and
   mean branch length.
 * ``provenance.csv``: per run, how many times it was started or resumed, the commits it ran on
-  (``+dirty`` where tracked files differed) and the torch and torchrl versions of its last start,
+  (``+dirty`` where the code differed) and the torch and torchrl versions of its last start,
   from its ``provenance.jsonl`` ("not recorded" for runs older than that file).
 * ``curves_<task>.png`` and ``.pdf``: mean return against env steps with the min-max band over
   seeds, one line per algorithm, SAC's final return (mean over seeds) as a dashed line.
@@ -168,7 +168,7 @@ def run_costs(runs: pd.DataFrame) -> pd.DataFrame:
 
 def run_provenance(runs: pd.DataFrame) -> pd.DataFrame:
     """Per run: its starts and resumes, the commits they ran (short, in order, ``+dirty`` where
-    tracked files differed), and the torch and torchrl versions of its last start."""
+    the code differed), and the torch and torchrl versions of its last start."""
 
     def code(record: dict) -> str:
         commit = record.get("commit")

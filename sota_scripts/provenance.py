@@ -1,7 +1,7 @@
 """Where a run's numbers came from: ``<run_dir>/provenance.jsonl``, one line per start or resume.
 
 Each line records the command line, the Hydra overrides of the job, the git commit of the code
-(and whether tracked files differed from it), the versions of Python and of the packages that
+(and whether the code differed from it: :data:`CODE_PATHS`; changed results do not count), the versions of Python and of the packages that
 set the numbers, the host and the torch threads. A run extended or resumed on other code gets a
 second line, so a results table can name the code of every segment of every run.
 """
@@ -32,11 +32,16 @@ PACKAGES = (
     "numpy",
     "hydra-core",
 )
+#: What decides a run's numbers, relative to the top of the checkout: a change here makes the
+#: record ``dirty``; changed or new files elsewhere (results, runs) do not.
+CODE_PATHS = ("torchrl_cvae", "sota_scripts", "configs", "pyproject.toml", "requirements")
 
 
-def git_commit(repo_dir: str) -> tuple[str | None, bool | None]:
-    """The commit checked out at ``repo_dir`` and whether tracked files differ from it;
-    ``(None, None)`` outside a git checkout or without git."""
+def git_commit(
+    repo_dir: str, paths: tuple[str, ...] = CODE_PATHS
+) -> tuple[str | None, bool | None]:
+    """The commit checked out at ``repo_dir`` and whether tracked files under ``paths`` differ
+    from it; ``(None, None)`` outside a git checkout or without git."""
 
     def git(*args: str) -> str:
         return subprocess.run(
@@ -45,7 +50,8 @@ def git_commit(repo_dir: str) -> tuple[str | None, bool | None]:
 
     try:
         commit = git("rev-parse", "HEAD")
-        dirty = bool(git("status", "--porcelain", "--untracked-files=no"))
+        pathspecs = [f":(top){path}" for path in paths]
+        dirty = bool(git("status", "--porcelain", "--untracked-files=no", "--", *pathspecs))
     except (OSError, subprocess.SubprocessError):
         return None, None
     return commit, dirty

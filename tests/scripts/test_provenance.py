@@ -26,18 +26,21 @@ def git(repo, *args):
     )
 
 
-def test_git_commit_and_whether_tracked_files_changed(tmp_path):
+def test_git_commit_and_whether_the_code_changed(tmp_path):
     git(tmp_path, "init", "-q")
-    (tmp_path / "a.py").write_text("x = 1\n")
-    git(tmp_path, "add", "a.py")
+    for path in ("sota_scripts/a.py", "results/a.csv"):
+        (tmp_path / path).parent.mkdir()
+        (tmp_path / path).write_text("1\n")
+    git(tmp_path, "add", ".")
     git(tmp_path, "commit", "-q", "-m", "a")
     head = subprocess.run(
         ["git", "-C", str(tmp_path), "rev-parse", "HEAD"], capture_output=True, text=True
     ).stdout.strip()
-    (tmp_path / "untracked.txt").write_text("results")  # outputs do not make the code dirty
-    assert git_commit(str(tmp_path)) == (head, False)
-    (tmp_path / "a.py").write_text("x = 2\n")
-    assert git_commit(str(tmp_path)) == (head, True)
+    (tmp_path / "sota_scripts" / "new.py").write_text("")  # untracked: not the run's code
+    (tmp_path / "results" / "a.csv").write_text("2\n")  # results change as runs go on
+    assert git_commit(str(tmp_path / "sota_scripts")) == (head, False)
+    (tmp_path / "sota_scripts" / "a.py").write_text("2\n")
+    assert git_commit(str(tmp_path / "sota_scripts")) == (head, True)
 
 
 def test_outside_a_git_checkout_the_commit_is_unknown(tmp_path):
