@@ -18,9 +18,6 @@ import time
 from importlib import metadata
 from typing import Any
 
-import torch
-from hydra.core.hydra_config import HydraConfig
-
 #: Distributions whose versions a record holds (what the numbers depend on).
 PACKAGES = (
     "torchrl-cvae",
@@ -71,11 +68,16 @@ def package_versions(names: tuple[str, ...] = PACKAGES) -> dict[str, str | None]
 def hydra_overrides() -> list[str] | None:
     """The command-line overrides of this Hydra job (a multirun's: this job's own values), or
     ``None`` when no Hydra app runs (a config composed in Python)."""
+    # Imported here, as torch below: aggregate.py only reads records and should not pay for them.
+    from hydra.core.hydra_config import HydraConfig
+
     return list(HydraConfig.get().overrides.task) if HydraConfig.initialized() else None
 
 
 def provenance_record(resumed: bool) -> dict[str, Any]:
     """What :func:`append_provenance` writes for the process starting (or resuming) a run now."""
+    import torch
+
     commit, dirty = git_commit(os.path.dirname(os.path.abspath(__file__)))
     return dict(
         time=time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),

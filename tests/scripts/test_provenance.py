@@ -61,3 +61,16 @@ def test_records_append_one_line_per_start(tmp_path):
     assert (first["resumed"], second["resumed"]) == (False, True)
     assert first["overrides"] is None  # no Hydra app runs here
     assert first["torch_threads"] == torch.get_num_threads() and first["argv"] == sys.argv
+
+
+def test_reading_records_imports_neither_torch_nor_hydra():
+    # aggregate.py reads provenance.jsonl files; only writing a record needs torch and Hydra.
+    code = "import sys, provenance; print(sorted({'torch', 'hydra'} & set(sys.modules)))"
+    done = subprocess.run(
+        [sys.executable, "-c", code],
+        cwd=ROOT / "sota_scripts",
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    assert done.stdout.strip() == "[]"

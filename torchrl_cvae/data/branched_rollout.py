@@ -58,6 +58,7 @@ def branched_rollout(
     """
     if horizon < 1:
         raise ValueError(f"horizon must be >= 1, got {horizon}.")
+
     def roll(chunk: TensorDictBase) -> TensorDictBase:
         rollout = model_env.rollout(
             horizon, policy=policy, tensordict=chunk, break_when_any_done=False
