@@ -39,7 +39,7 @@ import sys
 
 import numpy as np
 import pandas as pd
-from figure_files import command_of, save_figure
+from figure_files import command_of, save_figure, seeds_label
 from omegaconf import OmegaConf
 from provenance import read_provenance
 
@@ -313,8 +313,7 @@ def plot_curves(
         shown = of_task[of_task.env_steps >= from_step].dropna(subset=[value])
         for algorithm, pair in shown.groupby("algorithm"):
             curve = pair.groupby("env_steps")[value].agg(["mean", "min", "max", "count"])
-            n = int(curve["count"].max())
-            seeds = "1 seed" if n == 1 else f"{n} seeds"
+            seeds = seeds_label(int(curve["count"].max()))
             (line,) = ax.plot(curve.index, curve["mean"], label=f"{algorithm} ({seeds})")
             ax.fill_between(
                 curve.index, curve["min"], curve["max"], alpha=0.2, color=line.get_color()

@@ -23,6 +23,11 @@ def command_of(argv: list[str] | None) -> str:
     return "python " + shlex.join([sys.argv[0], *(sys.argv[1:] if argv is None else argv)])
 
 
+def seeds_label(n: int) -> str:
+    """How a legend counts the seeds behind a curve: "1 seed", "3 seeds"."""
+    return "1 seed" if n == 1 else f"{n} seeds"
+
+
 def save_figure(fig: Any, path: str, dpi: int = 130) -> list[str]:
     """``path.png`` and ``path.pdf``; closes the figure; returns the files written."""
     import matplotlib.pyplot as plt

@@ -19,15 +19,16 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import pandas as pd  # noqa: E402
+from figure_files import seeds_label  # noqa: E402
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("run_dirs", nargs="+", help="folders holding seed*/metrics.csv")
     parser.add_argument("--out", required=True, help="PNG path")
     parser.add_argument("--threshold", type=float, default=None)
     parser.add_argument("--title", default=None)
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
 
     fig, ax = plt.subplots(figsize=(6, 4))
     summary = {}
@@ -42,7 +43,7 @@ def main() -> None:
         ).dropna()
         mean, low, high = table.mean(axis=1), table.min(axis=1), table.max(axis=1)
         label = os.path.relpath(run_dir)
-        ax.plot(mean.index, mean.values, label=f"{label} ({len(frames)} seeds)")
+        ax.plot(mean.index, mean.values, label=f"{label} ({seeds_label(len(frames))})")
         ax.fill_between(mean.index, low.values, high.values, alpha=0.25)
         entry = dict(
             seeds=list(frames),

@@ -14,8 +14,10 @@ sys.path.insert(0, str(ROOT / "sota_scripts"))
 
 import cvae_mbpo  # noqa: E402
 import plot_latent_tsne  # noqa: E402
+import plot_learning_curves  # noqa: E402
 import plot_prior_kl  # noqa: E402
 import plot_reacher_trajectories  # noqa: E402
+from figure_files import seeds_label  # noqa: E402
 from mbpo_config import validate  # noqa: E402
 from trained_run import load_trained_run, state_values  # noqa: E402
 
@@ -122,3 +124,22 @@ def test_prior_kl_figure_from_the_csv(runs, tmp_path):
     assert (tmp_path / "prior_kl_reacher.png").stat().st_size > 1000
     with pytest.raises(SystemExit, match="has model/distill_holdout_prior_kl"):
         plot_prior_kl.main([str(runs / "ddpg"), "--out", str(tmp_path)])
+
+
+def test_learning_curves_summary_from_synthetic_csvs(tmp_path):
+    returns = {"seed0": [10.0, 150.0, 150.0], "seed1": [10.0, 50.0, 145.0]}
+    for seed, values in returns.items():
+        (tmp_path / "algo" / seed).mkdir(parents=True)
+        (tmp_path / "algo" / seed / "metrics.csv").write_text(
+            "env_steps,eval/return_mean,wall_time\n"
+            + "".join(f"{250 * (i + 1)},{v},{10.0 * (i + 1)}\n" for i, v in enumerate(values))
+        )
+    out = tmp_path / "curves.png"
+    plot_learning_curves.main([str(tmp_path / "algo"), "--out", str(out), "--threshold", "140"])
+    assert out.stat().st_size > 1000
+    (entry,) = json.loads((tmp_path / "curves_summary.json").read_text()).values()
+    assert entry["mean"] == [10.0, 100.0, 147.5]
+    assert entry["first_env_steps_mean_reaches_threshold"] == 750
+    assert entry["per_seed_first_env_steps"] == {"seed0": 500, "seed1": 750}
+    assert entry["wall_time_s"] == {"seed0": 30.0, "seed1": 30.0}
+    assert [seeds_label(n) for n in (1, 3)] == ["1 seed", "3 seeds"]
