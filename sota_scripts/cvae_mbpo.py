@@ -111,10 +111,14 @@ def _train(cfg: DictConfig, files: RunFiles, resume: bool, status: RunStatus) ->
         status.write("running", env_steps=loop.env_steps)  # where it resumed, not 0
     batch_size = cfg.policy.batch_size
 
-    def save(path: str = files.checkpoint) -> None:
-        with status.deferred_stop():  # a SIGTERM waits for the checkpoint to be whole
-            save_checkpoint(path, run_state(loop=loop, **checkpointed))
-            if path == files.checkpoint:
+    def save(*paths: str) -> None:
+        """The run's state, taken once, to each of ``paths`` (default: the resume checkpoint)."""
+        paths = paths or (files.checkpoint,)
+        with status.deferred_stop():  # a SIGTERM waits for the checkpoints to be whole
+            state = run_state(loop=loop, **checkpointed)
+            for path in paths:
+                save_checkpoint(path, state)
+            if files.checkpoint in paths:
                 status.write("running", env_steps=loop.env_steps)
 
     # ---------------------------------------------------------------------------- loop
@@ -199,10 +203,13 @@ def _train(cfg: DictConfig, files: RunFiles, resume: bool, status: RunStatus) ->
                 **{f"t_{k[5:]}": f"{row[k]:.1f}s" for k in row if k.startswith("time/")},
             )
         bar.update(batch.numel())
+        checkpoints = []
         if cadence.should_checkpoint(env_steps):
-            save()
+            checkpoints.append(files.checkpoint)
         if env_steps in cfg.keep_checkpoints_at:  # a copy, for figures over training time
-            save(files.kept_checkpoint(env_steps))
+            checkpoints.append(files.kept_checkpoint(env_steps))
+        if checkpoints:
+            save(*checkpoints)
 
     # ---------------------------------------------------------------------------- teardown
     loop.wall_time = time.perf_counter() - start_wall

@@ -19,7 +19,7 @@ sys.path.insert(0, str(ROOT / "sota_scripts"))
 import cvae_mbpo  # noqa: E402
 import run_dir as run_dir_module  # noqa: E402
 from mbpo_config import ConfigError, validate  # noqa: E402
-from mbpo_utils import TIME_COLUMNS  # noqa: E402
+from mbpo_utils import TIME_COLUMNS, run_state  # noqa: E402
 from run_dir import RunError  # noqa: E402
 
 # Checkpoints every 20 env steps, rows every 100: most checkpoints fall between two rows.
@@ -93,13 +93,17 @@ def test_a_run_ended_between_two_rows_extends_exactly(tmp_path, uninterrupted):
 @pytest.fixture
 def finished_run(tmp_path):
     run = tmp_path / "run"
-    cvae_mbpo.train(validate(compose_run_config("preset=smoke", "total_frames=100", f"run_dir={run}")))
+    cvae_mbpo.train(
+        validate(compose_run_config("preset=smoke", "total_frames=100", f"run_dir={run}"))
+    )
     return run
 
 
 def resume_cfg(run, *overrides):
     return validate(
-        compose_run_config("preset=smoke", "total_frames=200", f"run_dir={run}", "resume=true", *overrides)
+        compose_run_config(
+            "preset=smoke", "total_frames=200", f"run_dir={run}", "resume=true", *overrides
+        )
     )
 
 
@@ -224,7 +228,10 @@ def test_nan_from_the_real_env_is_dropped_counted_and_survived(tmp_path, faulty_
     state = torch.load(run / "checkpoint.pt", weights_only=False)
     real = state["real_rb"]["data"]
     assert real.shape == (300 - 8,)  # every other real step is kept
-    assert torch.isfinite(real["observation"]).all() and torch.isfinite(real["next", "observation"]).all()
+    assert (
+        torch.isfinite(real["observation"]).all()
+        and torch.isfinite(real["next", "observation"]).all()
+    )
 
 
 def test_too_many_nonfinite_env_steps_stop_the_run(tmp_path, faulty_train_env):
@@ -235,11 +242,21 @@ def test_too_many_nonfinite_env_steps_stop_the_run(tmp_path, faulty_train_env):
         cvae_mbpo.train(cfg_of(tmp_path / "run", "max_nonfinite_env_steps=2"))
 
 
-def test_checkpoints_kept_at_chosen_env_steps(tmp_path):
+def test_checkpoints_kept_at_chosen_env_steps(tmp_path, monkeypatch):
     from torchrl_cvae.utils import load_checkpoint
 
+    taken = []  # the env steps at which the run's state was gathered
+
+    def spy(**kwargs):
+        taken.append(kwargs["loop"].env_steps)
+        return run_state(**kwargs)
+
+    monkeypatch.setattr(cvae_mbpo, "run_state", spy)
     run = tmp_path / "run"
     cvae_mbpo.train(cfg_of(run, "total_frames=200", "keep_checkpoints_at=[60,200]"))
+    # the resume checkpoint every epoch (20 steps); at 60 and 200 the kept copies share its
+    # state; then the final checkpoint, with the run's wall time
+    assert taken == [*range(20, 201, 20), 200]
     assert sorted(p.name for p in run.glob("checkpoint_*.pt")) == [
         "checkpoint_200.pt",
         "checkpoint_60.pt",
