@@ -30,4 +30,17 @@ chain_pendulum() {  # $1: pid to wait for, $2: seed
         hydra.sweep.dir=results/paper150/sweeps/inverted_pendulum_seed"$2" \
         >> results/paper150/sweep_inverted_pendulum_seed"$2".log 2>&1
 }
+# The AMPO runs took about 20 minutes each (not the hour expected), so Reacher-v5 seeds 3 and 4
+# of CVAE-MBPO and MBPO (then the ablation and SAC, if time allows) follow the pendulum chains,
+# one seed per chain, with the same settings as seeds 0-2 (6,500 env steps, kept checkpoints).
+# Launched at 14:08:
+#   chain_reacher 12501 3 &  chain_reacher 12500 4 &
+chain_reacher() {  # $1: pid to wait for, $2: seed
+    while kill -0 "$1" 2>/dev/null; do sleep 30; done
+    $PY sota_scripts/cvae_mbpo.py -m hydra/launcher=local hydra.launcher.n_jobs=1 task=reacher \
+        algorithm=cvae_mbpo,mbpo,cvae_no_adapt,sac seed="$2" total_frames=6500 \
+        'keep_checkpoints_at=[5500,6000,6500]' resume=auto "$RUN" \
+        hydra.sweep.dir=results/paper150/sweeps/reacher_seed"$2" \
+        >> results/paper150/sweep_reacher_seed"$2".log 2>&1
+}
 if [ "$#" -gt 0 ]; then "$@"; fi
