@@ -33,7 +33,7 @@ chain_pendulum() {  # $1: pid to wait for, $2: seed
 # The AMPO runs took about 20 minutes each (not the hour expected), so Reacher-v5 seeds 3 and 4
 # of CVAE-MBPO and MBPO (then the ablation and SAC, if time allows) follow the pendulum chains,
 # one seed per chain, with the same settings as seeds 0-2 (6,500 env steps, kept checkpoints).
-# Launched at 14:08:
+# Launched at 14:07:
 #   chain_reacher 12501 3 &  chain_reacher 12500 4 &
 chain_reacher() {  # $1: pid to wait for, $2: seed
     while kill -0 "$1" 2>/dev/null; do sleep 30; done
