@@ -112,8 +112,7 @@ def _train(cfg: DictConfig, files: RunFiles, resume: bool, status: RunStatus) ->
     batch_size = cfg.policy.batch_size
 
     def save(*paths: str) -> None:
-        """The run's state, taken once, to each of ``paths`` (default: the resume checkpoint)."""
-        paths = paths or (files.checkpoint,)
+        """The run's state, gathered once, written to each of ``paths``."""
         with status.deferred_stop():  # a SIGTERM waits for the checkpoints to be whole
             state = run_state(loop=loop, **checkpointed)
             for path in paths:
@@ -203,9 +202,7 @@ def _train(cfg: DictConfig, files: RunFiles, resume: bool, status: RunStatus) ->
                 **{f"t_{k[5:]}": f"{row[k]:.1f}s" for k in row if k.startswith("time/")},
             )
         bar.update(batch.numel())
-        checkpoints = []
-        if cadence.should_checkpoint(env_steps):
-            checkpoints.append(files.checkpoint)
+        checkpoints = [files.checkpoint] if cadence.should_checkpoint(env_steps) else []
         if env_steps in cfg.keep_checkpoints_at:  # a copy, for figures over training time
             checkpoints.append(files.kept_checkpoint(env_steps))
         if checkpoints:
@@ -213,7 +210,7 @@ def _train(cfg: DictConfig, files: RunFiles, resume: bool, status: RunStatus) ->
 
     # ---------------------------------------------------------------------------- teardown
     loop.wall_time = time.perf_counter() - start_wall
-    save()
+    save(files.checkpoint)
     bar.close()
     collector.shutdown()
     for env in (train_env, eval_env):
