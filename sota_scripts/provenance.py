@@ -1,9 +1,10 @@
 """Where a run's numbers came from: ``<run_dir>/provenance.jsonl``, one line per start or resume.
 
 Each line records the command line, the Hydra overrides of the job, the git commit of the code
-(and whether the code differed from it: :data:`CODE_PATHS`; changed results do not count), the versions of Python and of the packages that
-set the numbers, the host and the torch threads. A run extended or resumed on other code gets a
-second line, so a results table can name the code of every segment of every run.
+(and whether the code, :data:`CODE_PATHS`, differed from it; changed results do not count), the
+versions of Python and of the packages that set the numbers, the host and the torch threads. A
+run extended or resumed on other code gets a second line, so a results table can name the code
+of every segment of every run.
 """
 
 from __future__ import annotations

@@ -5,6 +5,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 import torch
 from _helpers import compose_run_config
@@ -122,6 +123,16 @@ def test_trajectories_need_kept_checkpoints(tmp_path):
 def test_prior_kl_figure_from_the_csv(runs, tmp_path):
     plot_prior_kl.main([str(runs), "--out", str(tmp_path)])
     assert (tmp_path / "prior_kl_reacher.png").stat().st_size > 1000
+    summary = json.loads((tmp_path / "prior_kl_reacher.json").read_text())
+    assert summary["command"].endswith(f" {runs} --out {tmp_path}")  # argv[0]: pytest here
+    (algorithm,) = summary["algorithms"]  # ddpg has no prior
+    csv = pd.read_csv(runs / "cvae_mbpo/seed0/metrics.csv").dropna(subset=[plot_prior_kl.COLUMN])
+    kl = summary["algorithms"]["cvae_mbpo"]
+    assert kl["last"]["0"] == dict(
+        env_steps=int(csv.env_steps.iloc[-1]), kl=pytest.approx(csv[plot_prior_kl.COLUMN].iloc[-1])
+    )
+    assert kl["mean_min"] == pytest.approx(csv[plot_prior_kl.COLUMN].min())
+    assert kl["last_mean"] == pytest.approx(csv[plot_prior_kl.COLUMN].iloc[-1])
     with pytest.raises(SystemExit, match="has model/distill_holdout_prior_kl"):
         plot_prior_kl.main([str(runs / "ddpg"), "--out", str(tmp_path)])
 
