@@ -100,7 +100,7 @@ eval_every: 250
 eval_episodes: 5
 checkpoint_every_epochs: 4
 resume: false
-run_dir: /tmp/pc_false
+run_dir: results/compile_check/runs/false
 max_consecutive_nonfinite: 100
 progress: false
 compile: false

@@ -122,12 +122,12 @@ hydra:
   runtime:
     version: 1.3.8
     version_base: '1.3'
-    cwd: /tmp/exp5
+    cwd: .
     config_sources:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: /tmp/exp5/configs
+    - path: configs
       schema: file
       provider: main
     - path: ''
