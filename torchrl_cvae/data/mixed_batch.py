@@ -7,7 +7,6 @@ from tensordict import TensorDictBase
 from tensordict.utils import NestedKey
 from torchrl.data import ReplayBuffer
 
-#: The keys of a transition as stored in both buffers and read by SAC.
 TRANSITION_KEYS: tuple[NestedKey, ...] = (
     "observation",
     "action",
@@ -17,6 +16,7 @@ TRANSITION_KEYS: tuple[NestedKey, ...] = (
     ("next", "terminated"),
     ("next", "truncated"),
 )
+"""The keys of a transition as stored in both buffers and read by SAC."""
 
 
 def split_batch_size(batch_size: int, real_ratio: float) -> tuple[int, int]:

@@ -30,6 +30,7 @@ __all__ = [
 ]
 
 TerminationFn = Callable[[torch.Tensor, torch.Tensor, torch.Tensor], torch.Tensor]
+"""``fn(observation, action, next_observation) -> terminated``, bool of shape ``[*batch, 1]``."""
 
 
 def no_termination(

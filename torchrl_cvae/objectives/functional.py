@@ -11,8 +11,8 @@ from collections.abc import Sequence
 
 import torch
 
-#: AMPO's kernel bandwidths (docs/method.md §3).
 DEFAULT_MMD_BANDWIDTHS: tuple[float, ...] = (1e-3, 5e-3, 1e-2, 5e-2, 0.1, 1.0, 5.0, 10.0)
+"""AMPO's kernel bandwidths (docs/method.md §3)."""
 
 _LOG_2PI = math.log(2.0 * math.pi)
 
