@@ -1,0 +1,21 @@
+#!/usr/bin/env bash
+# Claim (b), Hopper-v5 with 150-step episodes: cvae_mbpo and sac, 5 seeds, 30,000 env steps
+# (mbpo follows once its ensemble trainer's early stopping is settled). Two chains side by side,
+# one job each (1 torch thread), niced so that interactive work keeps priority, from a worktree
+# of a fixed commit whose results/ is a plain folder outside the main checkout (checkpoints are
+# not committed, and a re-laid checkout would lose them):
+#   git worktree add --detach ../exp_b7a4d8a b7a4d8a && cd ../exp_b7a4d8a && export PYTHONPATH=$PWD
+# Resume in a later session by running the same chains again (resume=auto); finished runs are
+# skipped. The run directories are copied into the main checkout without their checkpoints.
+set -u
+PY=${PY:-../main/.venv/bin/python}
+RUN='run_dir=results/paper150_hopper/runs/${algorithm.name}/seed${seed}'
+hopper() {  # $1: algorithm, $2: comma-separated seeds
+    nice -n 19 $PY sota_scripts/cvae_mbpo.py -m hydra/launcher=local hydra.launcher.n_jobs=1 \
+        task=hopper algorithm="$1" seed="$2" total_frames=30000 checkpoint_every_epochs=1 \
+        resume=auto "$RUN" hydra.sweep.dir=results/paper150_hopper/sweeps/"$1"_"${2//,/_}" \
+        >> results/paper150_hopper/sweep_"$1"_"${2//,/_}".log 2>&1
+}
+chain_a() { hopper sac 0,1,2,3,4; hopper cvae_mbpo 1,3; }
+chain_b() { hopper cvae_mbpo 0,2,4; }
+if [ "$#" -gt 0 ]; then "$@"; fi
