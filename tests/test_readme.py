@@ -24,5 +24,15 @@ def test_readme_test_command_is_what_ci_runs():
     ci = (README.parent / ".ci" / "run").read_text().splitlines()
     commands = [line for line in ci if line.strip() and not line.lstrip().startswith("#")]
     # set -euo pipefail; cd to the repo root; then exactly the README's command, no extra flags
-    assert commands[-1].strip() == "bash scripts/test.sh"
-    assert "bash scripts/test.sh     # set-up + the test suite (what CI runs)" in README.read_text()
+    assert commands[-1].strip() == "bash scripts/test.sh --all"
+    lines = README.read_text().splitlines()
+    assert (
+        "bash scripts/test.sh --all   # both test tiers and the strict docs build (what CI runs)"
+        in lines
+    )
+    assert "bash scripts/test.sh   # the fast tier: unit tests, doctests, one smoke run" in lines
+
+
+def test_readme_is_short():
+    # The README is the front page; the docs site holds the rest.
+    assert len(README.read_text().splitlines()) <= 250
