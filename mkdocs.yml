@@ -78,3 +78,4 @@ nav:
       - torchrl_cvae.evaluation: api/evaluation.md
       - torchrl_cvae.record: api/record.md
       - torchrl_cvae.utils: api/utils.md
+      - torchrl_cvae.pipeline: api/pipeline.md
