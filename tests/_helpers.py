@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import torch
-from hydra import compose, initialize_config_dir
+from hydra import compose, initialize_config_module
 from omegaconf import DictConfig
 from tensordict import TensorDict
 
@@ -65,16 +65,17 @@ def grads_of(module: torch.nn.Module) -> dict[str, bool]:
     }
 
 
-def run_script(script: str, *args: str, timeout: float = 600):
-    """Run ``python sota_scripts/<script> *args`` from the repository root; the CompletedProcess."""
+def run_script(script: str, *args: str, timeout: float = 600, cwd: Path | None = None):
+    """Run ``python sota_scripts/<script> *args`` (a ``*.py`` name) or ``python -m <script> *args``
+    (a module) from the repository root, or from ``cwd``; the CompletedProcess."""
     import subprocess
     import sys
-    from pathlib import Path
 
     root = Path(__file__).resolve().parents[1]
+    command = [str(root / "sota_scripts" / script)] if script.endswith(".py") else ["-m", script]
     return subprocess.run(
-        [sys.executable, f"sota_scripts/{script}", *map(str, args)],
-        cwd=root,
+        [sys.executable, *command, *map(str, args)],
+        cwd=root if cwd is None else cwd,
         capture_output=True,
         text=True,
         timeout=timeout,
@@ -82,7 +83,7 @@ def run_script(script: str, *args: str, timeout: float = 600):
 
 
 def compose_run_config(*overrides: str) -> DictConfig:
-    """The training script's Hydra config (``configs/cvae_mbpo.yaml``) with ``overrides``."""
-    config_dir = Path(__file__).resolve().parents[1] / "configs"
-    with initialize_config_dir(config_dir=str(config_dir), version_base="1.3"):
+    """The pipeline's Hydra config (``torchrl_cvae/pipeline/conf/cvae_mbpo.yaml``, composed from
+    the installed package as a user would) with ``overrides``."""
+    with initialize_config_module("torchrl_cvae.pipeline.conf", version_base="1.3"):
         return compose(config_name="cvae_mbpo", overrides=list(overrides))

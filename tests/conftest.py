@@ -1,10 +1,5 @@
-import os
-import sys
-
 import pytest
 import torch
-
-sys.path.insert(0, os.path.dirname(__file__))  # for `import _helpers`
 
 
 @pytest.fixture(autouse=True)

@@ -3,7 +3,7 @@
 import json
 
 import pytest
-from _helpers import run_script
+from tests._helpers import run_script
 
 
 @pytest.mark.slow

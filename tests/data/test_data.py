@@ -1,6 +1,6 @@
 import pytest
 import torch
-from _helpers import make_tiny_model_env
+from tests._helpers import make_tiny_model_env
 from tensordict import TensorDict
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 

@@ -4,7 +4,7 @@ import math
 
 import pytest
 import torch
-from _helpers import make_tiny_model_env
+from tests._helpers import make_tiny_model_env
 from tensordict import TensorDict
 
 from torchrl_cvae.data import (

@@ -1,6 +1,6 @@
 import pytest
 import torch
-from _helpers import make_tiny_cvae
+from tests._helpers import make_tiny_cvae
 from tensordict import TensorDict
 from tensordict.nn import NormalParamExtractor, TensorDictModule
 from torch import nn

@@ -1,6 +1,6 @@
 import pytest
 import torch
-from _helpers import make_tiny_cvae
+from tests._helpers import make_tiny_cvae
 from tensordict import TensorDict
 from torchrl.data import Bounded, LazyTensorStorage, TensorDictReplayBuffer, Unbounded
 from torchrl.envs.utils import ExplorationType, check_env_specs, set_exploration_type

@@ -24,7 +24,7 @@ from torchrl_cvae.envs.tasks import (
 )
 from torchrl_cvae.envs.termination import get_termination_fn
 
-CONFIG_DIR = Path(__file__).resolve().parents[2] / "configs"
+CONFIG_DIR = Path(__file__).resolve().parents[2] / "torchrl_cvae" / "pipeline" / "conf"
 # Loop values only: the task's facts (env id, sizes, episode length, termination) live in TASKS.
 TASK_KEYS = {
     "name",

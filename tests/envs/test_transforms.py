@@ -2,7 +2,7 @@
 
 import pytest
 import torch
-from _helpers import make_tiny_cvae
+from tests._helpers import make_tiny_cvae
 from tensordict import TensorDict
 from tensordict.nn import TensorDictModule
 from torchrl.data import Bounded, Unbounded

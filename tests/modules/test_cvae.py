@@ -1,6 +1,6 @@
 import pytest
 import torch
-from _helpers import make_tiny_cvae, make_transitions
+from tests._helpers import make_tiny_cvae, make_transitions
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from torchrl_cvae import CVAE

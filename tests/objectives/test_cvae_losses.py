@@ -2,7 +2,7 @@
 
 import pytest
 import torch
-from _helpers import grads_of, make_tiny_cvae, make_transitions
+from tests._helpers import grads_of, make_tiny_cvae, make_transitions
 from tensordict import TensorDict
 
 from torchrl_cvae import ELBOLoss, MMDLoss, PriorDistillationLoss, WorldModelNLLLoss

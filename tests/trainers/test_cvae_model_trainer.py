@@ -2,7 +2,7 @@ import copy
 
 import pytest
 import torch
-from _helpers import make_tiny_cvae, make_transitions
+from tests._helpers import make_tiny_cvae, make_transitions
 from tensordict import TensorDict
 
 from torchrl_cvae import CVAE

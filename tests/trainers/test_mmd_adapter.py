@@ -4,7 +4,7 @@ import copy
 
 import pytest
 import torch
-from _helpers import make_tiny_cvae, make_transitions
+from tests._helpers import make_tiny_cvae, make_transitions
 
 from torchrl_cvae.modules import GaussianEnsemble
 from torchrl_cvae.trainers import CVAEModelTrainer, EnsembleModelTrainer, MMDAdapter

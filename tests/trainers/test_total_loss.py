@@ -4,7 +4,7 @@ import warnings
 
 import pytest
 import torch
-from _helpers import make_tiny_cvae, make_transitions
+from tests._helpers import make_tiny_cvae, make_transitions
 
 from torchrl_cvae import GaussianEnsemble
 from torchrl_cvae.objectives import ELBOLoss

@@ -2,12 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-
-import torch
-from torchrl.data import TensorSpec
-
-from torchrl_cvae.envs.learned_model_env import LearnedModelEnv, TerminationFn
+from torchrl_cvae.envs.learned_model_env import LearnedModelEnv
 from torchrl_cvae.modules.cvae import CVAE
 
 
@@ -39,6 +34,7 @@ class CVAEWorldModel(LearnedModelEnv):
             are always checked). Default: ``True``.
 
     Examples:
+        >>> import torch
         >>> from tensordict import TensorDict
         >>> from torchrl.envs import GymEnv, TransformedEnv, DoubleToFloat
         >>> from torchrl.envs.utils import check_env_specs
@@ -53,32 +49,6 @@ class CVAEWorldModel(LearnedModelEnv):
 
     world_model: CVAE
     model_class = CVAE
-
-    def __init__(
-        self,
-        cvae: CVAE,
-        *,
-        observation_spec: TensorSpec,
-        action_spec: TensorSpec,
-        reward_spec: TensorSpec | None = None,
-        termination_fn: TerminationFn | None = None,
-        device: torch.device | str | None = None,
-        batch_size: Sequence[int] | torch.Size | None = None,
-        validate_inputs: bool = True,
-    ) -> None:
-        super().__init__(
-            cvae,
-            observation_spec=observation_spec,
-            action_spec=action_spec,
-            reward_spec=reward_spec,
-            termination_fn=termination_fn,
-            # read from the model (checked to be a CVAE first, by the base class)
-            observation_key=getattr(cvae, "observation_key", "observation"),
-            action_key=getattr(cvae, "action_key", "action"),
-            device=device,
-            batch_size=batch_size,
-            validate_inputs=validate_inputs,
-        )
 
     @property
     def cvae(self) -> CVAE:

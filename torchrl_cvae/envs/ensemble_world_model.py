@@ -2,12 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-
-import torch
-from torchrl.data import TensorSpec
-
-from torchrl_cvae.envs.learned_model_env import LearnedModelEnv, TerminationFn
+from torchrl_cvae.envs.learned_model_env import LearnedModelEnv
 from torchrl_cvae.modules.ensemble import GaussianEnsemble
 
 
@@ -41,6 +36,7 @@ class EnsembleWorldModel(LearnedModelEnv):
         validate_inputs: check each step's inputs. Default: ``True``.
 
     Examples:
+        >>> import torch
         >>> from tensordict import TensorDict
         >>> from torchrl.envs import GymEnv, TransformedEnv, DoubleToFloat
         >>> from torchrl.envs.utils import check_env_specs
@@ -55,32 +51,6 @@ class EnsembleWorldModel(LearnedModelEnv):
 
     world_model: GaussianEnsemble
     model_class = GaussianEnsemble
-
-    def __init__(
-        self,
-        ensemble: GaussianEnsemble,
-        *,
-        observation_spec: TensorSpec,
-        action_spec: TensorSpec,
-        reward_spec: TensorSpec | None = None,
-        termination_fn: TerminationFn | None = None,
-        device: torch.device | str | None = None,
-        batch_size: Sequence[int] | torch.Size | None = None,
-        validate_inputs: bool = True,
-    ) -> None:
-        super().__init__(
-            ensemble,
-            observation_spec=observation_spec,
-            action_spec=action_spec,
-            reward_spec=reward_spec,
-            termination_fn=termination_fn,
-            # read from the model (checked to be a GaussianEnsemble first, by the base class)
-            observation_key=getattr(ensemble, "observation_key", "observation"),
-            action_key=getattr(ensemble, "action_key", "action"),
-            device=device,
-            batch_size=batch_size,
-            validate_inputs=validate_inputs,
-        )
 
     @property
     def ensemble(self) -> GaussianEnsemble:

@@ -88,13 +88,18 @@ class LearnedModelEnv(ModelBasedEnvBase):
         action_spec: TensorSpec,
         reward_spec: TensorSpec | None = None,
         termination_fn: TerminationFn | None = None,
-        observation_key: str = "observation",
-        action_key: str = "action",
+        observation_key: str | None = None,
+        action_key: str | None = None,
         device: torch.device | str | None = None,
         batch_size: Sequence[int] | torch.Size | None = None,
         validate_inputs: bool = True,
     ) -> None:
         name = type(self).__name__
+        # None: the model's own keys (a CVAE or an ensemble names them), else the defaults
+        if observation_key is None:
+            observation_key = getattr(world_model, "observation_key", "observation")
+        if action_key is None:
+            action_key = getattr(world_model, "action_key", "action")
         if self.model_class is not None and not isinstance(world_model, self.model_class):
             raise TypeError(
                 f"{name} expects a {self.model_class.__name__}, got {type(world_model).__name__}."

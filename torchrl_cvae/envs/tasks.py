@@ -4,7 +4,7 @@
 Reacher3D, Pusher, Swimmer, Hopper): Gymnasium id, observation and action sizes, Gymnasium's
 default episode length and the name of the termination function used in model rollouts
 (see :func:`torchrl_cvae.envs.termination.get_termination_fn`). Training hyper-parameters
-live in ``configs/task/*.yaml``, not here.
+live in ``torchrl_cvae/pipeline/conf/task/*.yaml``, not here.
 
 Reacher3D is the only task Gymnasium lacks; :func:`register_envs` registers it as
 :data:`REACHER3D_ID` and runs on ``import torchrl_cvae``.
@@ -37,7 +37,7 @@ class TaskSpec:
     """Static facts about one benchmark task.
 
     Args:
-        name: the task's config name (``configs/task/<name>.yaml``).
+        name: the task's config name (``pipeline/conf/task/<name>.yaml``).
         env_id: Gymnasium environment id.
         observation_dim: size of the flat observation.
         action_dim: size of the action.
@@ -70,6 +70,7 @@ TASKS: dict[str, TaskSpec] = {
         TaskSpec("hopper", "Hopper-v5", 11, 3, 1000, "hopper"),
     )
 }
+"""The paper's six tasks: config name -> :class:`TaskSpec`."""
 
 
 def get_task(name: str) -> TaskSpec:

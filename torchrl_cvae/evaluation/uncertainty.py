@@ -1,6 +1,6 @@
 """Per-sample uncertainty signals of a world model's one-step prediction; its predictive Gaussian.
 
-Used by the calibration harness (``sota_scripts/calibrate_world_model.py``), which scores each
+Used by the calibration harness (:mod:`torchrl_cvae.analysis.calibrate_world_model`), which scores each
 signal against the simulator's true error. Every signal is one number per (s, a), higher meaning
 less trust; they are computed in the model's standardised target units x = [Δs, r], averaged over
 the target's dimensions, so that the state and reward parts weigh alike.
@@ -47,6 +47,7 @@ from torchrl_cvae.modules.cvae import (
     TARGET_KEY,
 )
 from torchrl_cvae.modules.ensemble import GaussianEnsemble
+from torchrl_cvae.modules.protocols import UncertaintyModel
 from torchrl_cvae.objectives.functional import gaussian_kl, geometric_js
 
 __all__ = [
@@ -59,16 +60,18 @@ __all__ = [
     "uncertainty_signal",
 ]
 
-#: The signal keys of :func:`cvae_uncertainty`.
 CVAE_SIGNALS = ("decoder_variance", "prior_variance", "latent_spread", "latent_gjs", "encoder_kl")
-#: The signal keys of :func:`ensemble_uncertainty`.
+"""The signal keys of :func:`cvae_uncertainty`."""
 ENSEMBLE_SIGNALS = ("disagreement", "gjs", "aleatoric_variance")
+"""The signal keys of :func:`ensemble_uncertainty`."""
 #: A rollout gate's signal when none is named. The ensemble's is MACURA's. The CVAE's ranked the
 #: true error best in calibration on Reacher and Hopper, and near the best on InvertedPendulum
 #: (README, "Beyond the paper"); ``latent_gjs``, MACURA's score over latent draws, was at chance
 #: on all three.
 CVAE_GATE_SIGNAL = "decoder_variance"
+"""The CVAE's rollout-gate signal when none is named."""
 ENSEMBLE_GATE_SIGNAL = "gjs"
+"""The ensemble's rollout-gate signal when none is named: MACURA's."""
 
 
 def _check(observation: torch.Tensor, action: torch.Tensor, obs_dim: int, act_dim: int) -> None:
@@ -220,7 +223,7 @@ def ensemble_uncertainty(
 
 
 def uncertainty_signal(
-    world_model: CVAE | GaussianEnsemble,
+    world_model: UncertaintyModel,
     signal: str,
     *,
     num_draws: int = 8,
@@ -229,9 +232,9 @@ def uncertainty_signal(
     """``(observation, action) -> [N]``: one named signal of ``world_model``, for a rollout gate.
 
     Args:
-        world_model: a :class:`~torchrl_cvae.modules.CVAE` or a
-            :class:`~torchrl_cvae.modules.GaussianEnsemble`.
-        signal: one of its family's signals, :data:`CVAE_SIGNALS` or :data:`ENSEMBLE_SIGNALS`.
+        world_model: any :class:`~torchrl_cvae.modules.protocols.UncertaintyModel` (the
+            :class:`~torchrl_cvae.modules.CVAE`, the :class:`~torchrl_cvae.modules.GaussianEnsemble`).
+        signal: one of its ``uncertainty_signals``.
 
     Keyword Args:
         num_draws: latent draws of the CVAE's signals. Default: ``8``.
@@ -246,17 +249,16 @@ def uncertainty_signal(
         >>> score(torch.randn(5, 3), torch.randn(5, 1)).shape
         torch.Size([5])
     """
-    if isinstance(world_model, CVAE):
-        names, compute = (
-            CVAE_SIGNALS,
-            lambda o, a: cvae_uncertainty(
-                world_model, o, a, num_draws=num_draws, signals=(signal,)
-            ),
+    if not isinstance(world_model, UncertaintyModel):
+        raise TypeError(
+            f"{type(world_model).__name__} has no uncertainty signals: a world model for a gate "
+            "implements torchrl_cvae.modules.protocols.UncertaintyModel."
         )
-    elif isinstance(world_model, GaussianEnsemble):
-        names, compute = ENSEMBLE_SIGNALS, lambda o, a: ensemble_uncertainty(world_model, o, a)
-    else:
-        raise TypeError(f"expected a CVAE or a GaussianEnsemble, got {type(world_model).__name__}.")
+    names = world_model.uncertainty_signals
+
+    def compute(observation: torch.Tensor, action: torch.Tensor) -> TensorDict:
+        return world_model.uncertainty(observation, action, num_draws=num_draws, signals=(signal,))
+
     if signal not in names:
         raise ValueError(
             f"{type(world_model).__name__} has no uncertainty signal {signal!r}; choose from "

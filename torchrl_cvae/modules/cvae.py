@@ -70,6 +70,10 @@ class _GaussianSample(nn.Module):
         return loc
 
 
+def _latent_feature(loc: torch.Tensor, scale: torch.Tensor, feature: str) -> torch.Tensor:
+    return loc if feature == "mean" else loc + scale * torch.randn_like(loc)
+
+
 class _ConditionBuilder(nn.Module):
     def __init__(self, normalizer: Normalizer) -> None:
         super().__init__()
@@ -270,6 +274,61 @@ class CVAE(TensorDictModuleBase):
                 obs, tensordict.get(self.next_observation_key), tensordict.get(self.reward_key)
             )
         )
+
+    # ------------------------------------------------- what other parts ask of a world model
+    #: :class:`~torchrl_cvae.modules.protocols.UncertaintyModel`: the signals of
+    #: :func:`~torchrl_cvae.evaluation.cvae_uncertainty`. The gate's default ranked the true error
+    #: best in calibration on Reacher and Hopper and near the best on InvertedPendulum
+    #: (docs: Beyond the paper); ``latent_gjs``, MACURA's score over latent draws, was at chance.
+    uncertainty_signals = (
+        "decoder_variance",
+        "prior_variance",
+        "latent_spread",
+        "latent_gjs",
+        "encoder_kl",
+    )
+    default_gate_signal = "decoder_variance"
+    #: :class:`~torchrl_cvae.modules.protocols.AdaptableWorldModel`: eq. 10 is MMD² itself.
+    mmd_root = False
+
+    def uncertainty(
+        self,
+        observation: torch.Tensor,
+        action: torch.Tensor,
+        *,
+        num_draws: int = 8,
+        signals: Sequence[str] | None = None,
+    ) -> TensorDictBase:
+        """:func:`~torchrl_cvae.evaluation.cvae_uncertainty` of ``(observation, action)``."""
+        from torchrl_cvae.evaluation.uncertainty import cvae_uncertainty
+
+        return cvae_uncertainty(self, observation, action, num_draws=num_draws, signals=signals)
+
+    def adaptation_features(
+        self,
+        real: TensorDictBase,
+        simulated: TensorDictBase,
+        *,
+        feature: str = "mean",
+        update: str = "prior",
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """The paper's eq. 10 features, ``[N, latent_dim]`` each: z_e ~ q_θ(z|s,a,Δs,r) of real
+        transitions and z_m ~ p_θ̂(z|s,a) of simulated ``(s, a)``; ``feature`` is ``"mean"``
+        (latent means) or ``"sample"``; with ``update="prior"`` z_e carries no gradient."""
+        real = self.condition(real)
+        with torch.set_grad_enabled(update == "prior_and_encoder" and torch.is_grad_enabled()):
+            real = self.encoder(self.target(real))
+            z_real = _latent_feature(real.get(POSTERIOR_LOC), real.get(POSTERIOR_SCALE), feature)
+        simulated = self.prior(self.condition(simulated))
+        z_model = _latent_feature(simulated.get(PRIOR_LOC), simulated.get(PRIOR_SCALE), feature)
+        return z_real.flatten(0, -2), z_model.flatten(0, -2)
+
+    def adaptation_parameters(self, update: str = "prior") -> list[nn.Parameter]:
+        """The prior's parameters, and the encoder's with ``update="prior_and_encoder"``."""
+        params = [*self.prior.parameters()]
+        if update == "prior_and_encoder":
+            params += [*self.encoder.parameters()]
+        return params
 
     def decoder_bound_penalty(self) -> torch.Tensor:
         """MBPO's log-variance bound penalty of the decoder head."""

@@ -318,6 +318,46 @@ class GaussianEnsemble(nn.Module):
         x, batch = self._per_member(self.condition(observation, action))
         return self._hidden(x, None).reshape(self.num_members, *batch, self.num_cells[-1])
 
+    # ------------------------------------------------- what other parts ask of a world model
+    #: :class:`~torchrl_cvae.modules.protocols.UncertaintyModel`: the signals of
+    #: :func:`~torchrl_cvae.evaluation.ensemble_uncertainty`; the gate's default is MACURA's.
+    uncertainty_signals = ("disagreement", "gjs", "aleatoric_variance")
+    default_gate_signal = "gjs"
+    #: :class:`~torchrl_cvae.modules.protocols.AdaptableWorldModel`: AMPO's root of Σ_members MMD².
+    mmd_root = True
+
+    def uncertainty(
+        self,
+        observation: torch.Tensor,
+        action: torch.Tensor,
+        *,
+        num_draws: int = 8,
+        signals: Sequence[str] | None = None,
+    ) -> TensorDictBase:
+        """:func:`~torchrl_cvae.evaluation.ensemble_uncertainty` (all signals; no draws)."""
+        from torchrl_cvae.evaluation.uncertainty import ensemble_uncertainty
+
+        return ensemble_uncertainty(self, observation, action)
+
+    def adaptation_features(
+        self,
+        real: TensorDictBase,
+        simulated: TensorDictBase,
+        *,
+        feature: str = "mean",
+        update: str = "prior",
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """AMPO's features: each member's last hidden layer, ``[E, N, H]``, for real and for
+        simulated ``(s, a)``; ``feature`` and ``update`` are the CVAE's options, unused here."""
+        obs, act = self.observation_key, self.action_key
+        return tuple(  # type: ignore[return-value]
+            self.features(td.get(obs), td.get(act)).flatten(1, -2) for td in (real, simulated)
+        )
+
+    def adaptation_parameters(self, update: str = "prior") -> list[nn.Parameter]:
+        """The hidden layers of every member (AMPO adapts the feature map, not the heads)."""
+        return [*self.weights[:-1], *self.biases[:-1]]
+
     def bound_penalty(self) -> torch.Tensor:
         """``sum(max_log_var) - sum(min_log_var)`` of the shared log-variance bounds."""
         return log_var_bound_penalty(self.min_log_var, self.max_log_var)

@@ -42,6 +42,7 @@ class CVAELossBase(LossModule):
 
     #: The world models a subclass accepts (the MMD loss also takes an ensemble).
     _accepted_models: tuple[type, ...] = (CVAE,)
+    _model_attribute = "cvae"  # the MMD loss, which takes any adaptable world model: world_model
 
     def __init__(self, cvae: CVAE, *, reduction: str = "mean") -> None:
         super().__init__()
@@ -50,7 +51,7 @@ class CVAELossBase(LossModule):
             raise TypeError(f"{type(self).__name__} expects a {names}, got {type(cvae).__name__}.")
         if reduction not in ("mean", "sum", "none"):
             raise ValueError(f"reduction must be one of 'mean', 'sum', 'none', got {reduction!r}.")
-        self.cvae = cvae
+        setattr(self, self._model_attribute, cvae)
         self.reduction = reduction
 
     def _init_decoder_terms(self, num_samples: int, bound_coeff: float) -> None:
@@ -71,7 +72,7 @@ class CVAELossBase(LossModule):
     def _inputs(self, tensordict: TensorDictBase, *, with_targets: bool = True) -> TensorDictBase:
         """Validated copy of the inputs under the CVAE's own keys (the caller's td is never written)."""
         where = type(self).__name__
-        cvae, keys = self.cvae, self.tensor_keys
+        cvae, keys = getattr(self, self._model_attribute), self.tensor_keys
         obs = check_tensor(tensordict, keys.observation, last_dim=cvae.observation_dim, where=where)
         batch = obs.shape[:-1]
         entries = {

@@ -12,8 +12,7 @@ from tensordict.nn import dispatch
 from tensordict.utils import NestedKey, unravel_key
 
 from torchrl_cvae._utils import MissingKeyError
-from torchrl_cvae.modules.cvae import CVAE, POSTERIOR_LOC, POSTERIOR_SCALE, PRIOR_LOC, PRIOR_SCALE
-from torchrl_cvae.modules.ensemble import GaussianEnsemble
+from torchrl_cvae.modules.protocols import AdaptableWorldModel
 from torchrl_cvae.objectives._cvae_loss import CVAELossBase
 from torchrl_cvae.objectives.functional import DEFAULT_MMD_BANDWIDTHS, mmd_rbf
 
@@ -21,6 +20,7 @@ from torchrl_cvae.objectives.functional import DEFAULT_MMD_BANDWIDTHS, mmd_rbf
 class MMDLoss(CVAELossBase):
     """MMD² between features of real transitions and of simulated ones (model adaptation).
 
+    The world model gives the features (:class:`~torchrl_cvae.modules.protocols.AdaptableWorldModel`).
     For a :class:`~torchrl_cvae.modules.CVAE` (the paper's eq. 10): real transitions (s, a, s', r)
     from the real buffer give encoder features z_e ~ q_θ(z|s,a,Δs,r); simulated (s, a) pairs from
     the model buffer give prior features z_m ~ p_θ̂(z|s,a). Minimising MMD²(z_e, z_m) pulls the
@@ -39,8 +39,9 @@ class MMDLoss(CVAELossBase):
     ``TensorDict(real=real_batch, model=model_batch)``.
 
     Args:
-        world_model: the :class:`~torchrl_cvae.modules.CVAE` or the
-            :class:`~torchrl_cvae.modules.GaussianEnsemble` (kept as ``self.cvae`` for both).
+        world_model: an :class:`~torchrl_cvae.modules.protocols.AdaptableWorldModel`: the
+            :class:`~torchrl_cvae.modules.CVAE` or the
+            :class:`~torchrl_cvae.modules.GaussianEnsemble` (kept as ``self.world_model``).
 
     Keyword Args:
         bandwidths: RBF bandwidths σ. Default: AMPO's ``[1e-3, 5e-3, 1e-2, 5e-2, 0.1, 1, 5, 10]``.
@@ -54,7 +55,7 @@ class MMDLoss(CVAELossBase):
 
     Examples:
         >>> from tensordict import TensorDict
-        >>> from torchrl_cvae.modules import GaussianEnsemble
+        >>> from torchrl_cvae.modules import CVAE, GaussianEnsemble
         >>> cvae = CVAE(3, 1, encoder_cells=(16,), prior_cells=(16,), decoder_cells=(16,))
         >>> real = TensorDict(observation=torch.randn(8, 3), action=torch.randn(8, 1),
         ...                   next=TensorDict(observation=torch.randn(8, 3),
@@ -85,11 +86,13 @@ class MMDLoss(CVAELossBase):
     default_keys = _AcceptedKeys
     tensor_keys: _AcceptedKeys
     _schedulable_buffers = frozenset({"coeff"})
-    _accepted_models = (CVAE, GaussianEnsemble)
+    _accepted_models = (AdaptableWorldModel,)
+    _model_attribute = "world_model"
+    world_model: AdaptableWorldModel
 
     def __init__(
         self,
-        cvae: CVAE | GaussianEnsemble,
+        world_model: AdaptableWorldModel,
         *,
         bandwidths: Sequence[float] = DEFAULT_MMD_BANDWIDTHS,
         coeff: float = 1.0,
@@ -97,7 +100,7 @@ class MMDLoss(CVAELossBase):
         update: Literal["prior", "prior_and_encoder"] = "prior",
         unbiased: bool = True,
     ) -> None:
-        super().__init__(cvae)
+        super().__init__(world_model)
         if feature not in ("mean", "sample"):
             raise ValueError(f"feature must be 'mean' or 'sample', got {feature!r}.")
         if update not in ("prior", "prior_and_encoder"):
@@ -124,45 +127,22 @@ class MMDLoss(CVAELossBase):
     def out_keys(self) -> list[str]:
         return ["loss_mmd", "mmd"]
 
-    def _features(self, loc: torch.Tensor, scale: torch.Tensor) -> torch.Tensor:
-        if self.feature == "mean":
-            return loc
-        return loc + scale * torch.randn_like(loc)
-
     @dispatch
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
-        cvae, keys = self.cvae, self.tensor_keys
+        keys = self.tensor_keys
         for key in (keys.real, keys.model):
             if key not in tensordict.keys(include_nested=True):
                 raise MissingKeyError(
                     f"MMDLoss: missing sub-tensordict {key!r} (expected 'real' and 'model')."
                 )
-        if isinstance(cvae, GaussianEnsemble):
-            mmd = self._ensemble_mmd(tensordict.get(keys.real), tensordict.get(keys.model))
-        else:
-            mmd = self._cvae_mmd(tensordict.get(keys.real), tensordict.get(keys.model))
+        real = self._inputs(tensordict.get(keys.real))
+        simulated = self._inputs(tensordict.get(keys.model), with_targets=False)
+        h_real, h_model = self.world_model.adaptation_features(
+            real, simulated, feature=self.feature, update=self.update
+        )
+        mmd = mmd_rbf(h_real, h_model, self.bandwidths, unbiased=self.unbiased).sum()
+        if self.world_model.mmd_root:
+            mmd = mmd.clamp_min(1e-6).sqrt()
         out = TensorDict(loss_mmd=self.coeff * mmd, mmd=mmd.detach())
         self._clear_weakrefs(tensordict, out)
         return out
-
-    def _cvae_mmd(self, real: TensorDictBase, model: TensorDictBase) -> torch.Tensor:
-        cvae = self.cvae
-        real = cvae.condition(self._inputs(real))
-        with torch.set_grad_enabled(self.update == "prior_and_encoder" and torch.is_grad_enabled()):
-            real = cvae.encoder(cvae.target(real))
-            z_real = self._features(real.get(POSTERIOR_LOC), real.get(POSTERIOR_SCALE))
-        model = cvae.prior(cvae.condition(self._inputs(model, with_targets=False)))
-        z_model = self._features(model.get(PRIOR_LOC), model.get(PRIOR_SCALE))
-        return mmd_rbf(
-            z_real.flatten(0, -2), z_model.flatten(0, -2), self.bandwidths, unbiased=self.unbiased
-        )
-
-    def _ensemble_mmd(self, real: TensorDictBase, model: TensorDictBase) -> torch.Tensor:
-        ensemble = self.cvae
-        real = self._inputs(real, with_targets=False)
-        model = self._inputs(model, with_targets=False)
-        obs, act = ensemble.observation_key, ensemble.action_key
-        h_real = ensemble.features(real.get(obs), real.get(act)).flatten(1, -2)  # [E, N, H]
-        h_model = ensemble.features(model.get(obs), model.get(act)).flatten(1, -2)
-        per_member = mmd_rbf(h_real, h_model, self.bandwidths, unbiased=self.unbiased)
-        return per_member.sum().clamp_min(1e-6).sqrt()

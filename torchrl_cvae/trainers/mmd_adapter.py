@@ -9,7 +9,7 @@ import torch
 from tensordict import TensorDict, TensorDictBase
 
 from torchrl_cvae.modules.cvae import CVAE
-from torchrl_cvae.modules.ensemble import GaussianEnsemble
+from torchrl_cvae.modules.protocols import AdaptableWorldModel
 from torchrl_cvae.objectives.functional import DEFAULT_MMD_BANDWIDTHS
 from torchrl_cvae.objectives.mmd import MMDLoss
 from torchrl_cvae.trainers._checks import check_transitions
@@ -53,7 +53,7 @@ class MMDAdapter:
 
     def __init__(
         self,
-        world_model: CVAE | GaussianEnsemble,
+        world_model: AdaptableWorldModel,
         *,
         lr: float = 1e-4,
         betas: tuple[float, float] = (0.5, 0.999),
@@ -69,12 +69,7 @@ class MMDAdapter:
         self.loss = MMDLoss(
             world_model, bandwidths=bandwidths, coeff=coeff, feature=feature, update=update
         )
-        if isinstance(world_model, GaussianEnsemble):
-            adapted = [*world_model.weights[:-1], *world_model.biases[:-1]]  # hidden layers only
-        else:
-            adapted = [*world_model.prior.parameters()]
-            if update == "prior_and_encoder":
-                adapted += [*world_model.encoder.parameters()]
+        adapted = world_model.adaptation_parameters(update)
         self.optimizer = torch.optim.Adam(adapted, lr=lr, betas=betas, fused=True)
 
     def adapt(self, real: TensorDictBase, model: TensorDictBase, *, steps: int) -> dict[str, float]:

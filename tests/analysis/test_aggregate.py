@@ -1,0 +1,234 @@
+"""The aggregation of a sweep, on synthetic run folders whose answers are known."""
+
+import json
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from tests._helpers import run_script
+
+ROOT = Path(__file__).resolve().parents[2]
+
+from torchrl_cvae.analysis import aggregate
+
+# returns[task][algorithm][seed] at env steps 100, 200, 300
+RETURNS = {
+    "inverted_pendulum": {
+        "cvae_mbpo": {0: [150, 150, 150], 1: [20, 145, 150], 2: [10, 30, 60]},
+        "sac": {0: [5, 10, 20], 1: [6, 12, 30], 2: [7, 14, 40]},
+    },
+    "reacher": {
+        "cvae_mbpo": {0: [-50, -20, -5], 1: [-60, -30, -10], 2: [-40, -20, -4]},
+        "sac": {0: [-70, -60, -50], 1: [-80, -60, -45], 2: [-90, -70, -55]},
+    },
+}
+
+
+def write_run(
+    root,
+    task,
+    algorithm,
+    seed,
+    returns,
+    steps=(100, 200, 300),
+    gate=None,
+    signal=None,
+    variant=None,
+    **columns,
+):
+    name = "_".join(part for part in (algorithm, gate, signal, variant) if part is not None)
+    run = root / task / name / f"seed{seed}"
+    run.mkdir(parents=True)
+    gate_yaml = "null" if gate is None else f"\n  name: {gate}\n  signal: {signal or 'null'}"
+    gate_yaml += "\nmodel:\n  name: cvae"
+    variant_yaml = "" if variant is None else f"variant: {variant}\n"  # old runs have no key
+    (run / "config.yaml").write_text(
+        f"seed: {seed}\ntask:\n  name: {task}\nalgorithm:\n  name: {algorithm}\ngate: {gate_yaml}\n"
+        + variant_yaml
+    )
+    pd.DataFrame(
+        {"env_steps": steps[: len(returns)], "eval/return_mean": returns, **columns}
+    ).assign(epoch=1).to_csv(run / "metrics.csv", index=False)
+
+
+@pytest.fixture
+def sweep(tmp_path):
+    for task, algorithms in RETURNS.items():
+        for algorithm, seeds in algorithms.items():
+            for seed, returns in seeds.items():
+                write_run(tmp_path, task, algorithm, seed, returns)
+    return tmp_path
+
+
+def test_returns_at_fixed_steps(sweep):
+    runs = aggregate.load_runs([str(sweep)])
+    assert len(runs) == 2 * 2 * 3 * 3
+    table = aggregate.returns_at(runs, [200]).set_index(["task", "algorithm"])
+    row = table.loc[("inverted_pendulum", "cvae_mbpo")]
+    assert (row["mean"], row["min"], row["max"], row.seeds) == (pytest.approx(325 / 3), 30, 150, 3)
+    assert row["std"] == pytest.approx(np.std([150, 145, 30], ddof=1))
+
+
+def test_steps_to_threshold_counts_the_seeds_that_never_reach_it(sweep):
+    runs = aggregate.load_runs([str(sweep)])
+    table = aggregate.steps_to_threshold(runs, {"inverted_pendulum": 140.0})
+    assert set(table.task) == {"inverted_pendulum"}  # reacher has no threshold
+    row = table.set_index("algorithm").loc["cvae_mbpo"]
+    assert row.reached == "2/3" and row.per_seed == "0:100 1:200 2:never<=300"
+    assert (row.median_steps, row.mean_steps_of_reached) == (200.0, 150.0)
+    sac = table.set_index("algorithm").loc["sac"]
+    assert sac.reached == "0/3" and math.isinf(sac.median_steps)
+
+
+def test_iqm_on_normalised_final_returns_by_hand(sweep):
+    runs = aggregate.load_runs([str(sweep)])
+    scores, steps, seeds = aggregate.normalized_scores(runs)
+    assert steps == {"inverted_pendulum": 300, "reacher": 300}
+    assert seeds == {"cvae_mbpo": 3, "sac": 3}
+    # inverted_pendulum at 300: all runs span 20..150; reacher: -55..-4
+    ip = (np.array([150, 150, 60]) - 20) / 130
+    re = (np.array([-5, -10, -4]) + 55) / 51
+    np.testing.assert_allclose(scores["cvae_mbpo"], np.stack([ip, re], 1))
+    table = aggregate.iqm_table(runs, reps=2000).set_index("algorithm")
+    assert (table["at_steps"] == "inverted_pendulum:300 reacher:300").all()
+    middle_four = np.sort(np.concatenate([ip, re]))[1:-1]  # 25% cut of 6 values: 1 each side
+    assert table.loc["cvae_mbpo", "iqm"] == pytest.approx(middle_four.mean())
+    for algorithm in ("cvae_mbpo", "sac"):
+        low, iqm, high = table.loc[algorithm, ["ci_low", "iqm", "ci_high"]]
+        assert 0 <= low <= iqm <= high <= 1
+    assert table.loc["sac", "ci_high"] < table.loc["cvae_mbpo", "ci_low"]
+    halfway, _, _ = aggregate.normalized_scores(runs, fraction=0.5)  # at step 100 (150 is none)
+    ip = (np.array([150, 20, 10]) - 5) / 145
+    np.testing.assert_allclose(halfway["cvae_mbpo"][:, 0], ip)
+
+
+def test_iqm_takes_each_algorithms_seeds_at_the_last_step_all_reached(tmp_path):
+    write_run(tmp_path, "reacher", "a", 0, [1, 2, 3])
+    write_run(tmp_path, "reacher", "a", 1, [1, 2])  # stopped at 200
+    write_run(tmp_path, "reacher", "b", 0, [0, 0, 0])
+    write_run(tmp_path, "reacher", "b", 1, [4, 4, 4])
+    write_run(tmp_path, "reacher", "b", 2, [9, 9, 9])  # b has a third seed, a does not
+    write_run(tmp_path, "ip", "a", 5, [5])  # a's only ip seed is none of its reacher seeds
+    write_run(tmp_path, "ip", "b", 1, [5])
+    runs = aggregate.load_runs([str(tmp_path)])
+    with pytest.raises(ValueError, match="with a seed common to all its tasks"):
+        aggregate.normalized_scores(runs)
+    with pytest.raises(ValueError, match="at least one task that every algorithm ran"):
+        aggregate.normalized_scores(runs[(runs.task == "ip") == (runs.algorithm == "b")])
+    scores, steps, seeds = aggregate.normalized_scores(runs[runs.task == "reacher"])
+    assert seeds == {"a": 2, "b": 3} and steps == {"reacher": 200}
+    np.testing.assert_allclose(scores["a"][:, 0], [2 / 9, 2 / 9])  # at 200: a = 2, 2
+    np.testing.assert_allclose(scores["b"][:, 0], [0.0, 4 / 9, 1.0])  # b = 0, 4, 9
+
+
+def test_the_same_seed_twice_is_refused(tmp_path):
+    write_run(tmp_path / "x", "reacher", "a", 0, [1])
+    write_run(tmp_path / "y", "reacher", "a", 0, [1])
+    with pytest.raises(SystemExit, match="reacher/a seed 0 appears in more than one run folder"):
+        aggregate.load_runs([str(tmp_path)])
+
+
+def test_a_gated_or_changed_run_is_its_own_method(tmp_path):
+    runs = {  # label: how the run was configured
+        "a": {},
+        "a+macura(latent_gjs)": dict(gate="macura"),  # a config of before the signal was written
+        "a+macura(decoder_variance)": dict(gate="macura", signal="decoder_variance"),
+        "a:k10": dict(variant="k10"),
+        "a+macura(latent_gjs):dv": dict(gate="macura", variant="dv"),
+    }
+    for value, how in enumerate(runs.values()):
+        write_run(tmp_path, "reacher", "a", 0, [value], **how)
+    loaded = aggregate.load_runs([str(tmp_path)])
+    assert dict(zip(loaded.algorithm, loaded["return"])) == {k: i for i, k in enumerate(runs)}
+
+
+def test_costs_up_to_the_last_step_all_seeds_reached(tmp_path):
+    seed0 = {
+        "wall_time": [10, 20, 30],
+        "time/rollout": [1.0, 1.0, 5.0],
+        "model/rollout_kept_share": [0.5, 0.3, 0.1],
+        "model/rollout_mean_length": [2.0, 4.0, 6.0],
+    }
+    seed1 = {
+        "wall_time": [14, 28],
+        "time/rollout": [2.0, 2.0],
+        "model/rollout_kept_share": [0.2, 0.4],
+        "model/rollout_mean_length": [1.0, 3.0],
+    }
+    write_run(tmp_path, "ip", "a", 0, [1, 2, 3], gate="macura", **seed0)
+    write_run(tmp_path, "ip", "a", 1, [1, 2], gate="macura", **seed1)
+    write_run(tmp_path, "ip", "sac", 0, [1, 2, 3], wall_time=[1, 2, 3])
+    runs = aggregate.load_runs([str(tmp_path)], columns=tuple(aggregate.COST_COLUMNS.values()))
+    costs = aggregate.run_costs(runs).set_index("algorithm")
+    gated_row, sac = costs.loc["a+macura(latent_gjs)"], costs.loc["sac"]
+    assert (gated_row.seeds, gated_row.env_steps) == (2, 200)  # seed 1 stopped at 200
+    assert (gated_row.wall_time_mean, gated_row.wall_time_min, gated_row.wall_time_max) == (
+        24.0,
+        20,
+        28,
+    )
+    assert gated_row.rollout_seconds_mean == pytest.approx((2.0 + 4.0) / 2)
+    assert gated_row.kept_share_mean == pytest.approx((0.4 + 0.3) / 2)
+    assert gated_row.mean_length_mean == pytest.approx((3.0 + 2.0) / 2)
+    assert sac.wall_time_mean == 3 and math.isnan(sac.rollout_seconds_mean)
+    assert math.isnan(sac.kept_share_mean)
+
+
+def test_curves_can_start_past_a_random_phase(sweep, tmp_path, monkeypatch):
+    figures = []
+    monkeypatch.setattr(aggregate, "save_figure", lambda fig, path, dpi: figures.append(fig) or [])
+    aggregate.plot_curves(aggregate.load_runs([str(sweep)]), str(tmp_path), from_step=200)
+    lines = [
+        line for fig in figures for line in fig.axes[0].lines if line.get_label() != "sac final"
+    ]
+    assert len(lines) == 4 and all(min(line.get_xdata()) == 200 for line in lines)
+
+
+def test_curve_labels_count_each_algorithms_seeds(tmp_path, monkeypatch):
+    write_run(tmp_path, "reacher", "cvae_mbpo", 0, [-50, -20])
+    for seed in (0, 1):
+        write_run(tmp_path, "reacher", "mbpo", seed, [-60, -30])
+    figures = []
+    monkeypatch.setattr(aggregate, "save_figure", lambda fig, path, dpi: figures.append(fig) or [])
+    aggregate.plot_curves(aggregate.load_runs([str(tmp_path)]), str(tmp_path))
+    labels = [line.get_label() for line in figures[0].axes[0].lines]
+    assert labels == ["cvae_mbpo (1 seed)", "mbpo (2 seeds)"]
+
+
+def test_provenance_names_each_runs_commits_in_order(sweep):
+    run = sweep / "reacher" / "sac" / "seed1"
+    records = [("a" * 40, False, "2.13.0"), ("b" * 40, True, "2.13.0"), ("b" * 40, True, "2.14.1")]
+    lines = [
+        json.dumps(dict(commit=c, dirty=d, versions={"torch": t, "torchrl": "0.14.1"}))
+        for c, d, t in records
+    ]
+    (run / "provenance.jsonl").write_text("\n".join(lines) + "\n")
+    table = aggregate.run_provenance(aggregate.load_runs([str(sweep)])).set_index(
+        ["task", "algorithm", "seed"]
+    )
+    row = table.loc[("reacher", "sac", 1)]
+    assert (row.starts, row.commits, row.torch) == (3, "aaaaaaa bbbbbbb+dirty", "2.14.1")
+    older = table.loc[("reacher", "sac", 0)]
+    assert (older.starts, older.commits) == (0, "not recorded") and older.torch is None
+
+
+def test_the_command_writes_tables_figures_and_summary(sweep, tmp_path):
+    out = tmp_path / "out"
+    done = run_script("torchrl_cvae.analysis.aggregate", sweep, "--out", out, "--reps", "500")
+    assert done.returncode == 0, done.stderr
+    names = ("returns_at_steps.csv", "steps_to_threshold.csv", "iqm.csv", "costs.csv")
+    names += ("provenance.csv",)
+    for name in (*names, "summary.md"):
+        assert (out / name).stat().st_size > 0
+    for task in RETURNS:
+        for ext in ("png", "pdf"):
+            assert (out / f"curves_{task}.{ext}").stat().st_size > 1000
+    summary = (out / "summary.md").read_text()
+    assert "| inverted_pendulum | cvae_mbpo | 140 | 2/3 |" in summary
+    assert summary.startswith("Written by `python ")
+    assert "no run folders" in run_script("torchrl_cvae.analysis.aggregate", tmp_path / "none").stderr
+    run_script("torchrl_cvae.analysis.aggregate", sweep / "reacher", "--out", out, "--reps", "500")
+    assert "(no task of these runs has a threshold" in (out / "summary.md").read_text()
