@@ -10,7 +10,7 @@ import traceback
 from collections.abc import Callable
 
 import torch
-from _report import command_line, machine_info, write_json
+from torchrl_cvae.analysis.report import command_line, machine_info, write_json
 from tensordict import TensorDict
 from torch import nn
 

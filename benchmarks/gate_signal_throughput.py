@@ -18,7 +18,7 @@ import statistics
 import time
 
 import torch
-from _report import command_line, machine_info, write_json
+from torchrl_cvae.analysis.report import command_line, machine_info, write_json
 
 from torchrl_cvae import CVAE, GaussianEnsemble
 from torchrl_cvae.evaluation import CVAE_SIGNALS, cvae_uncertainty, uncertainty_signal

@@ -28,7 +28,7 @@ import statistics
 import time
 
 import torch
-from _report import command_line, machine_info, write_json
+from torchrl_cvae.analysis.report import command_line, machine_info, write_json
 from tensordict import TensorDictBase
 from torchrl.data import Unbounded
 from torchrl.envs import DoubleToFloat, GymEnv, TransformedEnv

@@ -14,7 +14,7 @@ import statistics
 import time
 
 import torch
-from _report import machine_info, write_json
+from torchrl_cvae.analysis.report import machine_info, write_json
 from tensordict import TensorDict
 from tensordict.nn import TensorDictModule
 from torch import nn

@@ -1,7 +1,16 @@
 #!/usr/bin/env bash
-# One command: set up .venv and run the test suite.
+# One command: set up .venv and run the tests.
+#   bash scripts/test.sh            the fast tier: unit tests, doctests, one smoke run (minutes)
+#   bash scripts/test.sh --all      both tiers (every algorithm end to end, resume, sweeps), then
+#                                   the strict docs build: what CI runs
+#   bash scripts/test.sh -m slow    the slow tier alone; other arguments go to pytest
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
 export MUJOCO_GL=${MUJOCO_GL:-egl}
+if [ "${1:-}" = "--all" ]; then
+  shift
+  .venv/bin/python -m pytest -m "slow or not slow" "$@"
+  exec bash scripts/docs.sh
+fi
 exec .venv/bin/python -m pytest "$@"

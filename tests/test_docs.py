@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import importlib
 import importlib.util
-import inspect
 import re
 from pathlib import Path
 
@@ -76,10 +75,6 @@ def test_every_public_name_has_a_docstring(package, module_name):
         obj = static.members.get(name)
         assert obj is not None, f"{module_name}.{name} is in __all__ but not defined or imported"
         target = obj.final_target if obj.is_alias else obj
-        runtime = getattr(module, name)
-        if target.is_module and not inspect.ismodule(runtime):
-            # a function named like its submodule (pipeline.train): griffe sees the submodule
-            target = package[runtime.__module__.split(".", 1)[1]][runtime.__qualname__]
         if target.docstring is None or not target.docstring.value.strip():
             missing.append(name)
     assert not missing, f"public names of {module_name} without a docstring: {missing}"

@@ -105,6 +105,18 @@ def test_iqm_on_normalised_final_returns_by_hand(sweep):
     np.testing.assert_allclose(halfway["cvae_mbpo"][:, 0], ip)
 
 
+def test_iqm_intervals_are_the_same_each_time(sweep):
+    # rliable's bootstrap draws from NumPy's global generator: the table seeds it, then restores it
+    runs = aggregate.load_runs([str(sweep)])
+    np.random.seed(123)
+    first = aggregate.iqm_table(runs, reps=500)
+    after = np.random.random()
+    np.random.seed(7)
+    pd.testing.assert_frame_equal(first, aggregate.iqm_table(runs, reps=500))
+    np.random.seed(123)
+    assert np.random.random() == after  # the caller's global stream is left as it was
+
+
 def test_iqm_takes_each_algorithms_seeds_at_the_last_step_all_reached(tmp_path):
     write_run(tmp_path, "reacher", "a", 0, [1, 2, 3])
     write_run(tmp_path, "reacher", "a", 1, [1, 2])  # stopped at 200

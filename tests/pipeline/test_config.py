@@ -190,3 +190,23 @@ def test_a_gates_default_signal_is_written_into_the_config():
 def test_a_variant_name_is_kept():
     assert validate(composed()).variant is None
     assert validate(composed("variant=k10.dv")).variant == "k10.dv"
+
+
+def test_a_users_config_directory_composes_the_packaged_configs(tmp_path):
+    """The configs ship in the package: a user's own primary config extends them through
+    Hydra's package search path, and validates like ours."""
+    from hydra import compose, initialize_config_dir
+
+    (tmp_path / "task").mkdir()
+    (tmp_path / "task" / "my_pendulum.yaml").write_text(
+        "# @package task\ndefaults:\n  - inverted_pendulum\n  - _self_\nutd_ratio: 5\n"
+    )
+    (tmp_path / "experiment.yaml").write_text(
+        "defaults:\n  - cvae_mbpo\n  - override task: my_pendulum\n  - _self_\n"
+        "hydra:\n  searchpath:\n    - pkg://torchrl_cvae.pipeline.conf\nseed: 7\n"
+    )
+    with initialize_config_dir(config_dir=str(tmp_path), version_base="1.3"):
+        cfg = validate(compose("experiment", overrides=["algorithm=mbpo"]))
+    assert (cfg.seed, cfg.task.utd_ratio, cfg.task.name, cfg.model.name) == (
+        7, 5, "inverted_pendulum", "ensemble"
+    )

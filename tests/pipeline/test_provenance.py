@@ -59,17 +59,24 @@ def test_records_append_one_line_per_start(tmp_path):
     first, second = read_provenance(path)
     assert (first["resumed"], second["resumed"]) == (False, True)
     assert first["overrides"] is None  # no Hydra app runs here
-    assert first["torch_threads"] == torch.get_num_threads() and first["argv"] == sys.argv
+    assert first["torch_threads"] == torch.get_num_threads() and first["argv"][1:] == sys.argv[1:]
 
 
-def test_reading_records_imports_neither_torch_nor_hydra():
-    # aggregate.py reads provenance.jsonl files; only writing a record needs torch and Hydra.
-    code = "import sys, provenance; print(sorted({'torch', 'hydra'} & set(sys.modules)))"
+def test_paths_inside_the_checkout_are_recorded_relative_to_it(monkeypatch):
+    # a record kept with committed results must not name a path of the machine that ran it
+    monkeypatch.chdir(ROOT / "torchrl_cvae")
+    monkeypatch.setattr(sys, "argv", [str(ROOT / "sota_scripts" / "cvae_mbpo.py"), "seed=1"])
+    record = provenance_record(resumed=False)
+    assert record["cwd"] == "torchrl_cvae"
+    assert record["argv"] == ["sota_scripts/cvae_mbpo.py", "seed=1"]
+    monkeypatch.chdir("/")  # outside the checkout: as it is
+    assert provenance_record(resumed=False)["cwd"] == "/"
+
+
+def test_reading_records_does_not_import_hydra():
+    # the analysis tools read provenance.jsonl files; only writing a record needs Hydra.
+    code = "import sys, torchrl_cvae.pipeline.provenance; print('hydra' in sys.modules)"
     done = subprocess.run(
-        [sys.executable, "-c", code],
-        cwd=ROOT / "sota_scripts",
-        capture_output=True,
-        text=True,
-        check=True,
+        [sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True
     )
-    assert done.stdout.strip() == "[]"
+    assert done.stdout.strip() == "False"

@@ -115,8 +115,12 @@ def test_a_fresh_start_into_a_finished_run_is_refused(finished_run):
 def test_a_corrupt_checkpoint_names_the_file_and_what_to_do(finished_run):
     ckpt = finished_run / "checkpoint.pt"
     ckpt.write_bytes(ckpt.read_bytes()[:1000])
-    with pytest.raises(RunError, match=rf"{ckpt} is truncated or not a checkpoint .* delete"):
-        cvae_mbpo.train(resume_cfg(finished_run))
+    before = {p.name: p.read_bytes() for p in finished_run.iterdir()}
+    for resume in ("true", "auto"):
+        with pytest.raises(RunError, match=rf"{ckpt} is truncated or not a checkpoint .* delete"):
+            cvae_mbpo.train(resume_cfg(finished_run, f"resume={resume}", "total_frames=300"))
+        # a refused resume changes nothing: no provenance line, no status, no config rewrite
+        assert {p.name: p.read_bytes() for p in finished_run.iterdir()} == before
 
 
 @pytest.mark.parametrize(

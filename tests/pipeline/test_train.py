@@ -26,15 +26,19 @@ def csv_without_times(run_dir):
     return pd.read_csv(os.path.join(run_dir, "metrics.csv")).drop(columns=list(TIME_COLUMNS))
 
 
-@pytest.mark.slow
 def test_smoke_preset_end_to_end(tmp_path):
+    """The fast tier's smoke run: the installed command, from a folder outside the checkout."""
     run_dir = tmp_path / "run"
     proc = run_script(
-        "cvae_mbpo.py", "preset=smoke", f"run_dir={run_dir}", "progress=true", timeout=600
+        "torchrl_cvae.pipeline", "preset=smoke", f"run_dir={run_dir}", "progress=true",
+        timeout=600, cwd=tmp_path,
     )
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert f"results: {run_dir}/metrics.csv" in proc.stdout
     assert "eval_return=" in proc.stderr and "t_policy=" in proc.stderr  # the progress bar
+    # a quiet console: TorchRL's INFO lines go to the run's log file, not into the bar
+    assert "Initialized LazyTensorStorage" not in proc.stderr + proc.stdout
+    assert "Initialized LazyTensorStorage" in (run_dir / "run.log").read_text()
     (record,) = read_provenance(run_dir / "provenance.jsonl")
     assert record["overrides"] == ["preset=smoke", f"run_dir={run_dir}", "progress=true"]
     assert (record["commit"], record["dirty"]) == git_commit(str(ROOT))

@@ -168,7 +168,7 @@ class TestSACUpdater:
 
     def test_inductor_update_uses_the_activation_saving_partitioner(self, monkeypatch, request):
         # The partitioner is what makes the compiled update fast on CPU (no bool ReLU masks,
-        # benchmarks/inductor_mask_store.py); caches off, so the graph is really partitioned.
+        # investigations/inductor_mask_store.py); caches off, so the graph is really partitioned.
         # config.patch, not monkeypatch.setattr: pytest's undo deletes a config entry it did not
         # find in the module __dict__, which breaks every later compilation in the process
         stack = contextlib.ExitStack()

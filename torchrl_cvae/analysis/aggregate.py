@@ -270,12 +270,19 @@ def iqm_table(
     rows = []
     for fraction in fractions:
         scores, steps, n_seeds = normalized_scores(runs, fraction)
-        point, interval = rly.get_interval_estimates(
-            scores,
-            lambda x: np.array([metrics.aggregate_iqm(x)]),
-            reps=reps,
-            random_state=np.random.RandomState(seed),
-        )
+        # rliable's stratified bootstrap draws from NumPy's global generator whatever
+        # random_state says: seed that too (and put it back), so a table is the same each time.
+        global_state = np.random.get_state()
+        np.random.seed(seed)
+        try:
+            point, interval = rly.get_interval_estimates(
+                scores,
+                lambda x: np.array([metrics.aggregate_iqm(x)]),
+                reps=reps,
+                random_state=np.random.RandomState(seed),
+            )
+        finally:
+            np.random.set_state(global_state)
         rows += [
             dict(
                 at_steps=" ".join(f"{t}:{s}" for t, s in steps.items()),

@@ -79,13 +79,15 @@ def provenance_record(resumed: bool) -> dict[str, Any]:
     """What :func:`append_provenance` writes for the process starting (or resuming) a run now."""
     import torch
 
-    commit, dirty = git_commit(os.path.dirname(os.path.abspath(__file__)))
+    here = os.path.dirname(os.path.abspath(__file__))
+    commit, dirty = git_commit(here)
+    top = _checkout_top(here)
     return dict(
         time=time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         resumed=resumed,
-        argv=list(sys.argv),
+        argv=[_portable(sys.argv[0], top), *sys.argv[1:]] if sys.argv else [],
         overrides=hydra_overrides(),
-        cwd=os.getcwd(),
+        cwd=_portable(os.getcwd(), top),
         commit=commit,
         dirty=dirty,
         python=platform.python_version(),
@@ -93,6 +95,28 @@ def provenance_record(resumed: bool) -> dict[str, Any]:
         host=socket.gethostname(),
         torch_threads=torch.get_num_threads(),
     )
+
+
+def _checkout_top(path: str) -> str | None:
+    try:
+        return subprocess.run(
+            ["git", "-C", path, "rev-parse", "--show-toplevel"],
+            capture_output=True,
+            text=True,
+            check=True,
+            timeout=30,
+        ).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return None
+
+
+def _portable(path: str, top: str | None) -> str:
+    # A record kept with the results names paths inside the checkout relative to its top, so
+    # that no path of the machine that ran it is committed.
+    if top is None or not os.path.isabs(path):
+        return path
+    relative = os.path.relpath(path, top)
+    return path if relative.startswith("..") else relative
 
 
 def append_provenance(path: str, record: dict[str, Any]) -> None:

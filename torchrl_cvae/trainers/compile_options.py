@@ -8,7 +8,7 @@ Why a partitioner: by default AOTAutograd splits the joint forward/backward grap
 hidden layer for the backward instead of the float activation, to save memory. On CPU, inductor
 writes those masks with a vectorised bool store that is very slow with torch 2.13 on this AVX-512
 machine: storing one 2 x 256 x 256 mask took 0.71 ms where eager ``x <= 0`` takes 0.03 ms
-(``python benchmarks/inductor_mask_store.py``). Two such kernels made the compiled SAC loss
+(``python investigations/inductor_mask_store.py``). Two such kernels made the compiled SAC loss
 forward as slow as the eager one. Saving the forward activations as they are
 (:func:`torch._functorch.partitioners.default_partition`) removes the mask kernels; the backward
 recomputes the comparison inside a float kernel. The memory cost is a few float activations of

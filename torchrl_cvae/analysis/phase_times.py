@@ -1,6 +1,6 @@
-"""Seconds per real env step of a finished run, split by phase, from its metrics.csv. Not a test.
+"""Seconds per real env step of a finished run, split by phase, from its metrics.csv.
 
-python benchmarks/phase_times.py runs/inverted_pendulum/cvae_mbpo/seed0/metrics.csv
+    python -m torchrl_cvae.analysis.phase_times runs/inverted_pendulum/cvae_mbpo/seed0/metrics.csv
 """
 
 from __future__ import annotations
@@ -10,10 +10,11 @@ import argparse
 import pandas as pd
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
+    """Print the run's seconds per env step, in all and per phase."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("csv")
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     frame = pd.read_csv(args.csv)
     phases = [c.removeprefix("time/") for c in frame.columns if c.startswith("time/")]
     steps = int(frame["env_steps"].iloc[-1])

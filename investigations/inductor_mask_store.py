@@ -6,7 +6,7 @@ Times, eager and compiled with inductor, a few elementwise ops on a ``2 x 256 x 
 AOTAutograd's default min-cut partitioner saves for the backward) is about 25x slower than
 eager, while float outputs are as fast as eager. Results go to a JSON file.
 
-    python benchmarks/inductor_mask_store.py [--threads N] [--out benchmarks/results/inductor_mask_store.json]
+    python investigations/inductor_mask_store.py [--threads N] [--out investigations/results/inductor_mask_store.json]
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ import time
 from collections.abc import Callable
 
 import torch
-from _report import machine_info, write_json
+from torchrl_cvae.analysis.report import machine_info, write_json
 
 CASES: dict[str, Callable[[torch.Tensor], object]] = {
     "relu (float out)": lambda x: torch.relu(x),
@@ -42,7 +42,7 @@ def microseconds(fn: Callable[[], object], calls: int, repeats: int) -> float:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", default="benchmarks/results/inductor_mask_store.json")
+    parser.add_argument("--out", default="investigations/results/inductor_mask_store.json")
     parser.add_argument("--threads", type=int, default=None)
     parser.add_argument("--calls", type=int, default=300)
     parser.add_argument("--repeats", type=int, default=5)

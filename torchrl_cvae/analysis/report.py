@@ -1,4 +1,5 @@
-"""What every benchmark writes beside its numbers: the machine, and an atomic JSON file."""
+"""What every benchmark and investigation writes beside its numbers: the machine, the command and
+an atomic JSON file (``benchmarks/``, ``investigations/``)."""
 
 from __future__ import annotations
 

@@ -31,9 +31,9 @@ carried over). Nothing in the library is changed; the script wraps the trainer m
 * The MBPO ensemble (``GaussianEnsemble(11, 3)``, 7 x 4 x 200, trainer defaults with no epoch
   cap but the safety cap) on the same data and rounds: its per-member score curve and stop epoch.
 
-    OMP_NUM_THREADS=1 python benchmarks/cvae_round_diagnostics.py \
-        [--seeds 0 1] [--rounds 5000 10000] [--out benchmarks/results/cvae_round_diagnostics.json]
-    OMP_NUM_THREADS=1 python benchmarks/cvae_round_diagnostics.py --quick  # smoke run, own file
+    OMP_NUM_THREADS=1 python investigations/cvae_round_diagnostics.py \
+        [--seeds 0 1] [--rounds 5000 10000] [--out investigations/results/cvae_round_diagnostics.json]
+    OMP_NUM_THREADS=1 python investigations/cvae_round_diagnostics.py --quick  # smoke run, own file
 """
 
 from __future__ import annotations
@@ -47,7 +47,7 @@ import time
 from typing import Any
 
 import torch
-from _report import machine_info, write_json
+from torchrl_cvae.analysis.report import machine_info, write_json
 from tensordict import TensorDict, TensorDictBase
 from torchrl.envs import DoubleToFloat, GymEnv, TransformedEnv
 
@@ -956,7 +956,7 @@ def main() -> None:
         CVAE_CONFIG["max_epochs"] = 4
         CAPS = (4, 6)
     out = args.out or (
-        "benchmarks/results/cvae_round_diagnostics" + ("_quick" if args.quick else "") + ".json"
+        "investigations/results/cvae_round_diagnostics" + ("_quick" if args.quick else "") + ".json"
     )
     report: dict[str, Any] = dict(benchmark="cvae_round_diagnostics", seeds={}, ensemble={})
     if args.update and os.path.exists(out):
@@ -993,7 +993,7 @@ def main() -> None:
             "break_when_any_done=False",
         ),
         machine=machine_info(),
-        command="OMP_NUM_THREADS=1 python benchmarks/cvae_round_diagnostics.py",
+        command="OMP_NUM_THREADS=1 python investigations/cvae_round_diagnostics.py",
     )
     report.setdefault("seconds", {})[
         f"seeds={args.seeds},ensemble_seeds={args.ensemble_seeds}"
