@@ -227,6 +227,7 @@ def test_provenance_names_each_runs_commits_in_order(sweep):
     assert (older.starts, older.commits) == (0, "not recorded") and older.torch is None
 
 
+@pytest.mark.slow  # trains a run (or runs the command end to end)
 def test_the_command_writes_tables_figures_and_summary(sweep, tmp_path):
     out = tmp_path / "out"
     done = run_script("torchrl_cvae.analysis.aggregate", sweep, "--out", out, "--reps", "500")

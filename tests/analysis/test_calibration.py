@@ -86,6 +86,7 @@ def run_dir(tmp_path_factory):
     return run
 
 
+@pytest.mark.slow  # trains a run (or runs the command end to end)
 def test_the_simulator_oracle_restarts_from_each_start_state(run_dir):
     run = load_trained_run(str(run_dir))
     starts, snapshots = calibrate_world_model.collect_starts(run, num=6, stride=2)
@@ -103,6 +104,7 @@ def test_the_simulator_oracle_restarts_from_each_start_state(run_dir):
         np.testing.assert_allclose(truth[i, 0].numpy(), next_obs, rtol=1e-5, atol=1e-6)
 
 
+@pytest.mark.slow  # trains a run (or runs the command end to end)
 def test_the_command_scores_both_families_on_a_run(run_dir, tmp_path):
     calibrate_world_model.main(
         [str(run_dir), "--starts", "15", "--horizon", "2", "--draws", "3", "--train-other",

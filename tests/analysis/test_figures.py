@@ -38,6 +38,7 @@ def runs(tmp_path_factory):
     return root / "reacher"
 
 
+@pytest.mark.slow  # trains a run (or runs the command end to end)
 def test_a_kept_checkpoint_loads_with_its_data_and_critic(runs):
     run = load_trained_run(
         str(runs / "cvae_mbpo" / "seed0"), str(runs / "cvae_mbpo/seed0/checkpoint_100.pt")
@@ -60,6 +61,7 @@ def test_knn_r2_is_high_for_a_smooth_value_and_low_for_noise():
     assert plot_latent_tsne.knn_r2(x, gen.normal(size=400), seed=0) < 0.1
 
 
+@pytest.mark.slow  # trains a run (or runs the command end to end)
 def test_tsne_figure_and_numbers(runs, tmp_path):
     plot_latent_tsne.main(
         [
@@ -83,6 +85,7 @@ def test_tsne_figure_and_numbers(runs, tmp_path):
     assert "knn_r2_latent" not in ddpg and "mmd2_real_vs_model" not in ddpg
 
 
+@pytest.mark.slow  # trains a run (or runs the command end to end)
 def test_trajectories_from_the_kept_checkpoints(runs, tmp_path):
     plot_reacher_trajectories.main(
         [
@@ -119,6 +122,7 @@ def test_trajectories_need_kept_checkpoints(tmp_path):
         plot_reacher_trajectories.kept_checkpoints(str(tmp_path))
 
 
+@pytest.mark.slow  # trains a run (or runs the command end to end)
 def test_prior_kl_figure_from_the_csv(runs, tmp_path):
     plot_prior_kl.main([str(runs), "--out", str(tmp_path)])
     assert (tmp_path / "prior_kl_reacher.png").stat().st_size > 1000
