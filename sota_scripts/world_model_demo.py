@@ -60,7 +60,7 @@ def main() -> None:
     start = data[torch.randint(data.shape[0], (1000,))].select("observation")
     with torch.no_grad():  # no policy: uniformly random actions from the action spec
         rollout = model_env.rollout(
-            args.rollout_horizon, tensordict=start, break_when_any_done=False
+            args.rollout_horizon, tensordict=start, break_when_any_done=False, set_state=True
         )
     metrics.update(
         collect_seconds=collect_s,

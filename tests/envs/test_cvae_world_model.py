@@ -98,7 +98,7 @@ class TestCVAEWorldModel:
 
         env = make_env(termination_fn=terminate_high)
         start = start_states(64)
-        ro = env.rollout(6, policy=make_actor(), tensordict=start, break_when_any_done=False)
+        ro = env.rollout(6, policy=make_actor(), tensordict=start, break_when_any_done=False, set_state=True)
         assert ro.shape == (64, 6)
         done = ro["next", "done"].squeeze(-1)
         torch.testing.assert_close(done, ro["next", "observation"][..., 0] > 0.5)
@@ -165,12 +165,12 @@ class TestCVAEWorldModel:
         )
         torch.testing.assert_close(env.action_spec.space.high, real.action_spec.space.high)
         start = real.reset().select("observation").expand(3).clone()
-        assert env.rollout(2, tensordict=start).shape == (3, 2)
+        assert env.rollout(2, tensordict=start, set_state=True).shape == (3, 2)
 
 
 class TestCVAEWorldModelErrors:
     def test_reset_without_start_states(self):
-        with pytest.raises(ValueError, match="needs start states"):
+        with pytest.raises(ValueError, match="has no start states: give the env a source"):
             make_env().reset()
 
     def test_wrong_observation_size(self):
@@ -178,23 +178,23 @@ class TestCVAEWorldModelErrors:
         with pytest.raises(
             ValueError, match=r"'observation' must have shape \[\*batch, 3\], got \[4, 4\]"
         ):
-            make_env().reset(td)
+            make_env().reset(td, set_state=True)
 
     def test_wrong_observation_dtype(self):
         td = TensorDict(observation=torch.randn(4, OBS, dtype=torch.float64), batch_size=[4])
         with pytest.raises(ValueError, match="must have dtype torch.float32, got torch.float64"):
-            make_env().reset(td)
+            make_env().reset(td, set_state=True)
 
     def test_observation_batch_mismatch_is_not_broadcast(self):
         td = TensorDict(observation=torch.randn(4, OBS), batch_size=[])
         with pytest.raises(ValueError, match=r"batch shape \[4\], expected \[\]"):
-            make_env().reset(td)
+            make_env().reset(td, set_state=True)
 
     def test_non_finite_observation(self):
         td = start_states(4)
         td["observation"][1, 2] = float("inf")
         with pytest.raises(ValueError, match="1 non-finite"):
-            make_env().reset(td)
+            make_env().reset(td, set_state=True)
 
     def test_missing_action(self):
         env = make_env()

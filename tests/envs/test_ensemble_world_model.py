@@ -49,7 +49,7 @@ def label_members(ens):
 def imagine(env, policy, start, horizon):
     """MBPO's branched rollout as a script would write it: model-agnostic."""
     with torch.no_grad():
-        rollout = env.rollout(horizon, policy=policy, tensordict=start, break_when_any_done=False)
+        rollout = env.rollout(horizon, policy=policy, tensordict=start, break_when_any_done=False, set_state=True)
     buffer = TensorDictReplayBuffer(storage=LazyTensorStorage(10_000))
     buffer.extend(rollout.reshape(-1))
     return rollout, buffer
@@ -170,14 +170,14 @@ class TestEnsembleWorldModel:
         assert (ens.observation_dim, ens.action_dim, ens.num_members) == (4, 1, 3)
         torch.testing.assert_close(env.action_spec.space.high, real.action_spec.space.high)
         start = real.reset().select("observation").expand(3).clone()
-        assert env.rollout(2, tensordict=start).shape == (3, 2)
+        assert env.rollout(2, tensordict=start, set_state=True).shape == (3, 2)
         default = EnsembleWorldModel.from_env(real)
         assert (default.ensemble.num_members, default.ensemble.num_elites) == (7, 5)
 
 
 class TestEnsembleWorldModelErrors:
     def test_reset_without_start_states(self):
-        with pytest.raises(ValueError, match="needs start states"):
+        with pytest.raises(ValueError, match="has no start states: give the env a source"):
             make_env().reset()
 
     def test_wrong_observation_size(self):
@@ -185,7 +185,7 @@ class TestEnsembleWorldModelErrors:
         with pytest.raises(
             ValueError, match=r"'observation' must have shape \[\*batch, 3\], got \[4, 4\]"
         ):
-            make_env().reset(td)
+            make_env().reset(td, set_state=True)
 
     def test_missing_action(self):
         env = make_env()

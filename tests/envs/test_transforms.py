@@ -74,7 +74,7 @@ class TestStepCounter:
     def test_truncates_and_restarts_from_the_pool(self):
         env = TransformedEnv(make_env(), StepCounter(max_steps=3))
         start = start_states(8)
-        ro = env.rollout(10, policy(), tensordict=start, break_when_any_done=False)
+        ro = env.rollout(10, policy(), tensordict=start, break_when_any_done=False, set_state=True)
         assert ro.shape == (8, 10)
         truncated = ro["next", "truncated"].squeeze(-1)
         expected = torch.zeros(10, dtype=torch.bool)
@@ -191,7 +191,7 @@ def test_start_states_sliced_from_a_transformed_rollout(index, batch_locked):
         env = TransformedEnv(make_env(), StepCounter(max_steps=5))
     first = env.rollout(3, policy(), tensordict=start_states(B))
     sliced = first[index]  # holds that step's step_count (and is_init, episode_reward) too
-    second = env.rollout(2, policy(), tensordict=sliced)
+    second = env.rollout(2, policy(), tensordict=sliced, set_state=True)
     assert second.shape == (B, 2)
     torch.testing.assert_close(second["observation"][:, 0], sliced["observation"])
     # a reset restarts the transforms' state as well

@@ -195,17 +195,18 @@ def test_sigterm_stops_the_run_in_the_middle_of_a_phase(tmp_path, monkeypatch):
 def test_a_sigterm_during_a_checkpoint_waits_for_it(tmp_path, monkeypatch):
     import signal
 
-    import run_dir as run_dir_module
+    from torchrl_cvae.pipeline import run_dir as run_dir_module
+    from torchrl_cvae.pipeline import run_guard
 
     run, written = tmp_path / "run", []
-    real_save = cvae_mbpo.save_checkpoint
+    real_save = run_guard.save_checkpoint
 
     def save_signalled_midway(path, state):
         os.kill(os.getpid(), signal.SIGTERM)
         real_save(path, state)
         written.append(path)
 
-    monkeypatch.setattr(cvae_mbpo, "save_checkpoint", save_signalled_midway)
+    monkeypatch.setattr(run_guard, "save_checkpoint", save_signalled_midway)
     with pytest.raises(run_dir_module.Terminated):
         cvae_mbpo.train(cfg_of(run))
     assert written == [str(run / "checkpoint.pt")]  # whole, then the stop

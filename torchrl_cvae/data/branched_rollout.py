@@ -61,7 +61,7 @@ def branched_rollout(
 
     def roll(chunk: TensorDictBase) -> TensorDictBase:
         rollout = model_env.rollout(
-            horizon, policy=policy, tensordict=chunk, break_when_any_done=False
+            horizon, policy=policy, tensordict=chunk, break_when_any_done=False, set_state=True
         )
         return rollout.select(*TRANSITION_KEYS).reshape(-1).rename(None)
 

@@ -42,9 +42,9 @@ class CVAEWorldModel(LearnedModelEnv):
         >>> model_env = CVAEWorldModel.from_env(real_env, encoder_cells=(32,), prior_cells=(32,),
         ...                                     decoder_cells=(32,))
         >>> start = TensorDict(observation=torch.zeros(16, 4), batch_size=[16])
-        >>> model_env.rollout(5, tensordict=start).shape
+        >>> model_env.rollout(5, tensordict=start, set_state=True).shape
         torch.Size([16, 5])
-        >>> check_env_specs(model_env, tensordict=model_env.reset(start))
+        >>> check_env_specs(model_env, tensordict=model_env.reset(start, set_state=True))
     """
 
     world_model: CVAE

@@ -44,9 +44,9 @@ class EnsembleWorldModel(LearnedModelEnv):
         >>> model_env = EnsembleWorldModel.from_env(real_env, num_members=3, num_elites=2,
         ...                                         num_cells=(32,), weight_decays=(1e-4, 1e-4))
         >>> start = TensorDict(observation=torch.zeros(16, 4), batch_size=[16])
-        >>> model_env.rollout(5, tensordict=start).shape
+        >>> model_env.rollout(5, tensordict=start, set_state=True).shape
         torch.Size([16, 5])
-        >>> check_env_specs(model_env, tensordict=model_env.reset(start))
+        >>> check_env_specs(model_env, tensordict=model_env.reset(start, set_state=True))
     """
 
     world_model: GaussianEnsemble

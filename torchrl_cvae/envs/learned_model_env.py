@@ -14,6 +14,7 @@ from torchrl.envs.model_based import ModelBasedEnvBase
 
 from torchrl_cvae._keys import PREDICTED_OBSERVATION, PREDICTED_REWARD
 from torchrl_cvae._utils import check_tensor
+from torchrl_cvae.envs.start_states import StartStates, StartStateSource
 from torchrl_cvae.envs.termination import TerminationFn, no_termination
 
 
@@ -25,14 +26,25 @@ class LearnedModelEnv(ModelBasedEnvBase):
     one (:class:`~torchrl_cvae.CVAEWorldModel`), a probabilistic ensemble can be another. Termination
     comes from a known function of the transition, as in MBPO, never from the model.
 
-    Reset takes its start states from the caller: ``env.reset(td)`` or
-    ``env.rollout(H, policy, tensordict=td)`` with ``td["observation"]`` of shape
-    ``[*batch, obs_dim]`` (a replay-buffer sample, say), any batch size. The env remembers them as a
-    pool: when a branch terminates during ``rollout(..., break_when_any_done=False)``, TorchRL's
-    partial reset restarts only that branch, from a state drawn at random from the pool, and the
-    other branches continue. Every step of such a rollout is a valid model transition. An empty
-    batch of start states (batch size ``[0]``, say) raises a ``ValueError``: there would be nothing
-    to restart from, and an empty sample upstream is most likely a bug.
+    **Start states.** A world model starts where real data was. Explicit states win:
+    ``env.reset(td, set_state=True)`` or ``env.rollout(H, policy, tensordict=td, set_state=True)``
+    with ``td["observation"]`` of shape ``[*batch, obs_dim]`` (a replay-buffer sample, say), any
+    batch size (an empty one raises a ``ValueError``). Any reset without states draws them from
+    the env's *start-state source* (``start_states=`` at construction, or
+    :meth:`set_start_states`): a tensor ``[N, obs_dim]`` of real observations, a TensorDict, or a
+    replay buffer, read as it is at each draw. That covers a collector's resets
+    (``Collector(world_model, policy, ...)``), the partial reset of a branch that terminates
+    during ``rollout(..., break_when_any_done=False)`` (only that branch restarts; the others
+    continue, so every step is a valid model transition) and TorchRL's planners. Without a
+    source, the states of the last explicit reset serve as one; with neither, the error says how
+    to give one. The env declares ``set_state`` support, the form TorchRL 0.15 requires for
+    states passed to ``reset``.
+
+    **Seeding.** :meth:`set_seed` seeds a ``torch.Generator`` that the env owns and hands to the
+    world model: every draw of a rollout (latent samples, the ensemble's member, start states)
+    comes from it, so two rollouts after the same ``set_seed`` are identical whatever the global
+    RNG does. Before any ``set_seed``, draws come from torch's global generator
+    (``torch.manual_seed`` makes them reproducible).
 
     Transforms compose: ``TransformedEnv(env, t)`` works with ``StepCounter`` (whose truncated
     branches restart from the pool too), ``ObservationNorm``, ``DoubleToFloat``, ``RewardSum``,
@@ -68,7 +80,7 @@ class LearnedModelEnv(ModelBasedEnvBase):
         ...                            action_spec=Bounded(-1.0, 1.0, shape=(2,)))
         >>> env = TransformedEnv(model_env, StepCounter(max_steps=3))
         >>> start = TensorDict(observation=torch.zeros(8, 3), batch_size=[8])
-        >>> rollout = env.rollout(7, tensordict=start, break_when_any_done=False)
+        >>> rollout = env.rollout(7, tensordict=start, break_when_any_done=False, set_state=True)
         >>> rollout["next", "truncated"][0].squeeze(-1)
         tensor([False, False,  True, False, False,  True, False])
         >>> rollout["step_count"][0].squeeze(-1)
@@ -79,6 +91,8 @@ class LearnedModelEnv(ModelBasedEnvBase):
 
     #: The world-model class a subclass wraps: checked by ``__init__``, built by :meth:`from_env`.
     model_class: type | None = None
+    #: ``reset(td, set_state=True)`` starts from the states in ``td`` (TorchRL's set-state API).
+    _supports_set_state = True
 
     def __init__(
         self,
@@ -93,6 +107,7 @@ class LearnedModelEnv(ModelBasedEnvBase):
         device: torch.device | str | None = None,
         batch_size: Sequence[int] | torch.Size | None = None,
         validate_inputs: bool = True,
+        start_states: StartStateSource | None = None,
     ) -> None:
         name = type(self).__name__
         # None: the model's own keys (a CVAE or an ensemble names them), else the defaults
@@ -157,7 +172,11 @@ class LearnedModelEnv(ModelBasedEnvBase):
         self.observation_dim = obs_spec.shape[-1]
         self.action_dim = action_spec.shape[-1]
         self._obs_dtype = obs_spec.dtype
-        self._start_pool: torch.Tensor | None = None
+        self._start_source: StartStates | None = None
+        self._last_starts: StartStates | None = None  # the states of the last explicit reset
+        self._generator: torch.Generator | None = None
+        if start_states is not None:
+            self.set_start_states(start_states)
 
     @classmethod
     def from_env(
@@ -168,6 +187,7 @@ class LearnedModelEnv(ModelBasedEnvBase):
         device: torch.device | str | None = None,
         batch_size: Sequence[int] | torch.Size | None = None,
         validate_inputs: bool = True,
+        start_states: StartStateSource | None = None,
         **model_kwargs: Any,
     ) -> LearnedModelEnv:
         """Build a fresh :attr:`model_class` sized for ``env`` (its ``"observation"`` and action
@@ -196,6 +216,51 @@ class LearnedModelEnv(ModelBasedEnvBase):
             device=device,
             batch_size=batch_size,
             validate_inputs=validate_inputs,
+            start_states=start_states,
+        )
+
+    # ----------------------------------------------------------------------------- start states
+    def set_start_states(self, source: StartStateSource | None) -> None:
+        """Draw the states of resets that are given none from ``source``: a tensor
+        ``[N, obs_dim]`` of real observations, or a TensorDict or replay buffer holding the
+        observation key (``None``: no source)."""
+        self._start_source = (
+            None
+            if source is None
+            else StartStates(source, self._observation_key, self.observation_dim)
+        )
+
+    @property
+    def start_states(self) -> StartStateSource | None:
+        """The start-state source given to :meth:`set_start_states` (or ``start_states=``)."""
+        return None if self._start_source is None else self._start_source.source
+
+    def sample_start_states(self, batch_size: int) -> TensorDictBase:
+        """``batch_size`` start states drawn from the source, as a TensorDict ``[batch_size]``."""
+        obs = self._draw_start_states(torch.Size([batch_size]))
+        return TensorDict({self._observation_key: obs}, batch_size=[batch_size], device=self.device)
+
+    def _draw_start_states(self, batch: torch.Size) -> torch.Tensor:
+        source = self._start_source if self._start_source is not None else self._last_starts
+        if source is None:
+            name = type(self).__name__
+            raise ValueError(
+                f"{name}.reset has no start states: give the env a source of real states "
+                f"({name}(..., start_states=replay_buffer) or env.set_start_states(states), a "
+                f"tensor [N, {self.observation_dim}] or a buffer holding "
+                f"{self._observation_key!r}), or pass them: env.reset(td, set_state=True), "
+                "env.rollout(H, policy, tensordict=td, set_state=True)."
+            )
+        obs = source.draw(batch.numel(), generator=self._generator, device=self.device)
+        return obs.to(self._obs_dtype).reshape(*batch, self.observation_dim)
+
+    def set_specs_from_env(self, env: EnvBase) -> None:
+        """TorchRL's spec copy from ``env``, keeping the observation as the state (start
+        states pass through a ``TransformedEnv`` in front as before)."""
+        super().set_specs_from_env(env)
+        self.state_spec = Composite(
+            {self._observation_key: self.observation_spec[self._observation_key].clone()},
+            shape=self.batch_size,
         )
 
     def rollout(self, max_steps: int, *args, tensordict: TensorDictBase | None = None, **kwargs):
@@ -212,10 +277,23 @@ class LearnedModelEnv(ModelBasedEnvBase):
         return super().rollout(max_steps, *args, tensordict=tensordict, **kwargs)
 
     # ----------------------------------------------------------------------------------- reset
-    def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
+    def _reset(
+        self,
+        tensordict: TensorDictBase | None = None,
+        set_state: bool | None = None,
+        **kwargs,
+    ) -> TensorDictBase:
+        # set_state=True: the states in tensordict; False (a collector's or a rollout's partial
+        # reset): drawn from the source; None (a TransformedEnv's reset): the given ones, if any.
         name = type(self).__name__
         has_obs = tensordict is not None and self._observation_key in tensordict.keys()
-        if has_obs:
+        if set_state and not has_obs:
+            raise ValueError(
+                f"{name}.reset(td, set_state=True) needs td[{self._observation_key!r}] of shape "
+                f"[*batch, {self.observation_dim}]."
+            )
+        batch = tensordict.batch_size if tensordict is not None else self.batch_size
+        if has_obs and set_state is not False:
             obs = check_tensor(
                 tensordict,
                 self._observation_key,
@@ -223,27 +301,14 @@ class LearnedModelEnv(ModelBasedEnvBase):
                 dtype=self._obs_dtype,
                 where=f"{name}.reset",
                 batch_shape=tensordict.batch_size,
-                # an empty pool would fail the partial resets later, with an obscure error
+                # an empty batch would leave partial resets nothing to restart from
                 nonempty="start state",
             )
             obs = obs.to(self.device)
-            self._start_pool = obs.detach().reshape(-1, self.observation_dim).clone()
-            batch = tensordict.batch_size
-        elif (
-            tensordict is not None
-            and "_reset" in tensordict.keys()
-            and self._start_pool is not None
-        ):
-            # Partial reset inside a rollout: restart the done branches from pooled start states.
-            batch = tensordict.batch_size
-            index = torch.randint(self._start_pool.shape[0], batch, device=self.device)
-            obs = self._start_pool[index]
+            starts = obs.detach().reshape(-1, self.observation_dim).clone()
+            self._last_starts = StartStates(starts, self._observation_key, self.observation_dim)
         else:
-            raise ValueError(
-                f"{name}.reset needs start states: pass a tensordict holding {self._observation_key!r} "
-                f"of shape [*batch, {self.observation_dim}] (e.g. a replay-buffer sample of real "
-                "states), as in env.rollout(H, policy, tensordict=start)."
-            )
+            obs = self._draw_start_states(batch)
         false = torch.zeros(*batch, 1, dtype=torch.bool, device=self.device)
         return TensorDict(
             {
@@ -312,8 +377,17 @@ class LearnedModelEnv(ModelBasedEnvBase):
         )
 
     def _set_seed(self, seed: int | None) -> None:
-        # Sampling uses torch's global generator: torch.manual_seed makes rollouts reproducible.
-        return None
+        # The env's own generator, for every draw of its rollouts (world model and start states).
+        if seed is None:
+            self._generator = None
+        else:
+            self._generator = torch.Generator(device=self.device).manual_seed(int(seed))
+        if not hasattr(self.world_model, "generator"):
+            raise TypeError(
+                f"{type(self.world_model).__name__} has no `generator` attribute: a seedable "
+                "world model implements torchrl_cvae.modules.protocols.SeedableWorldModel."
+            )
+        self.world_model.generator = self._generator
 
 
 def _name_of(fn: object) -> str:

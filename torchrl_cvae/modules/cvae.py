@@ -63,11 +63,23 @@ __all__ = [
 
 
 class _GaussianSample(nn.Module):
-    # Reparameterised sample under RANDOM (or no) exploration type, the mean otherwise.
+    # Reparameterised sample under RANDOM (or no) exploration type, the mean otherwise; the noise
+    # comes from the CVAE's generator when it has one (CVAE.generator), else the global one.
+    def __init__(self) -> None:
+        super().__init__()
+        self.generator: torch.Generator | None = None
+
     def forward(self, loc: torch.Tensor, scale: torch.Tensor) -> torch.Tensor:
         if sampling_is_random():
-            return loc + scale * torch.randn_like(loc)
+            return loc + scale * normal_noise(loc, self.generator)
         return loc
+
+
+def normal_noise(like: torch.Tensor, generator: torch.Generator | None) -> torch.Tensor:
+    """Standard normal noise shaped like ``like``, from ``generator`` (``None``: the global one)."""
+    if generator is None:
+        return torch.randn_like(like)
+    return torch.randn(like.shape, dtype=like.dtype, device=like.device, generator=generator)
 
 
 def _latent_feature(loc: torch.Tensor, scale: torch.Tensor, feature: str) -> torch.Tensor:
@@ -237,6 +249,7 @@ class CVAE(TensorDictModuleBase):
             in_keys=[observation_key, PREDICTED_TARGET],
             out_keys=[PREDICTED_OBSERVATION, PREDICTED_REWARD],
         )
+        self.__dict__["_samplers"] = (sample_posterior.module, sample_prior.module, sample_target.module)
         # The two paths reuse the modules above; they are kept out of the module tree so the
         # state dict lists every parameter once.
         self.__dict__["_training_path"] = TensorDictSequential(
@@ -247,6 +260,17 @@ class CVAE(TensorDictModuleBase):
         )
         self.in_keys = [observation_key, action_key, next_observation_key, reward_key]
         self.out_keys = list(self._training_path.out_keys)
+
+    @property
+    def generator(self) -> torch.Generator | None:
+        """The generator of every sample the CVAE draws (latents and predictions); ``None``, the
+        default, uses torch's global one. :meth:`LearnedModelEnv.set_seed` sets it."""
+        return self._samplers[0].generator
+
+    @generator.setter
+    def generator(self, generator: torch.Generator | None) -> None:
+        for sampler in self._samplers:
+            sampler.generator = generator
 
     @property
     def condition_normalizer(self) -> Normalizer:

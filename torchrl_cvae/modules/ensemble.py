@@ -32,6 +32,7 @@ from torchrl_cvae.modules.gaussian_mlp import (
     sampling_is_random,
     soft_clamp_log_var,
 )
+from torchrl_cvae.modules.cvae import normal_noise
 from torchrl_cvae.modules.normalizer import Normalizer
 
 #: MBPO's L2 weight decay of the four hidden layers and the output layer.
@@ -186,6 +187,9 @@ class GaussianEnsemble(nn.Module):
         self.target_normalizer = Normalizer(self.target_dim, enabled=normalize_targets)
         self.register_buffer("elites", torch.arange(num_elites))
         self.rollout_mode = rollout_mode
+        #: The generator of the member draws and samples of :meth:`predict` (``None``: torch's
+        #: global one); :meth:`LearnedModelEnv.set_seed` sets it.
+        self.generator: torch.Generator | None = None
         self.reset_parameters()
         # Kept out of the module tree (as the CVAE's paths): the state dict lists each tensor once.
         self.__dict__["_step_module"] = TensorDictModule(
@@ -381,7 +385,9 @@ class GaussianEnsemble(nn.Module):
         batch = observation.shape[:-1]
         cond = self.condition(observation, action).reshape(-1, self.condition_dim)
         num_rows = cond.shape[0]
-        slot = torch.randint(self.num_elites, (num_rows,), device=cond.device)
+        slot = torch.randint(
+            self.num_elites, (num_rows,), device=cond.device, generator=self.generator
+        )
         member = self.elites[slot]
         if self.rollout_mode == "all":
             loc_all, log_var_all = self._head(
@@ -392,7 +398,7 @@ class GaussianEnsemble(nn.Module):
         else:
             loc, log_var = self._drawn_members_only(cond, slot)
         if sampling_is_random():
-            x = loc + torch.exp(0.5 * log_var) * torch.randn_like(loc)
+            x = loc + torch.exp(0.5 * log_var) * normal_noise(loc, self.generator)
         else:
             x = loc
         real = self.target_normalizer.denormalize(x).reshape(*batch, self.target_dim)

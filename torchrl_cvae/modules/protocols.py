@@ -76,3 +76,20 @@ class UncertaintyModel(Protocol):
     ) -> TensorDictBase:
         """``[N]`` signals (and ``("predictive", "loc"/"scale")`` when all are asked for)."""
         ...
+
+
+@runtime_checkable
+class SeedableWorldModel(Protocol):
+    """A world model whose every draw comes from a generator it is given.
+
+    :meth:`~torchrl_cvae.envs.LearnedModelEnv.set_seed` creates the generator and sets it here.
+
+    Example:
+        >>> from torchrl_cvae.modules import CVAE
+        >>> cvae = CVAE(3, 1, encoder_cells=(8,), prior_cells=(8,), decoder_cells=(8,))
+        >>> isinstance(cvae, SeedableWorldModel), cvae.generator is None
+        (True, True)
+    """
+
+    #: ``None``: torch's global generator.
+    generator: torch.Generator | None

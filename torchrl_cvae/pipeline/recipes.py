@@ -89,6 +89,12 @@ class Recipe:
         """Whether the algorithm is model-based (it trains a world model and rolls out in it)."""
         return self.model_env is not None
 
+    def attach_real_buffer(self, real_rb: object) -> None:
+        """The world model draws its start states (branch starts, restarts of terminated
+        branches) from the real buffer, as any TorchRL user's world model would."""
+        if self.model_env is not None:
+            self.model_env.set_start_states(real_rb)
+
     def stateful_parts(self) -> dict[str, object]:
         """The parts a checkpoint holds, by name (each has ``state_dict`` / ``load_state_dict``)."""
         parts: dict[str, object] = dict(updater=self.updater)

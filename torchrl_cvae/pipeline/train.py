@@ -96,6 +96,7 @@ def run_loop(cfg: DictConfig, start: RunStart, guard: RunGuard) -> None:
     recipe = make_recipe(cfg, train_env, device)
     updater, policy_keys = recipe.updater, recipe.updater.metric_keys
     real_rb, model_rb = make_buffers(cfg, device)
+    recipe.attach_real_buffer(real_rb)  # the world model's start states
     collector = make_collector(cfg, train_env, recipe.exploration_policy, device)
     metrics_csv = MetricsCSV(files.metrics, csv_columns(recipe))
     wandb = make_wandb_logger(cfg, files.run_dir) if cfg.logger.backend == "wandb" else None
@@ -146,7 +147,7 @@ def run_loop(cfg: DictConfig, start: RunStart, guard: RunGuard) -> None:
             # Branched rollouts of (at most) k steps from real start states -> model buffer.
             with timer("rollout"):
                 k = rollout_length(epoch, cfg.task.rollout_schedule)
-                starts = real_rb.sample(cfg.rollout.batch_size)
+                starts = recipe.model_env.sample_start_states(cfg.rollout.batch_size)
                 imagined, rollout_metrics = recipe.rollout(
                     recipe.model_env, recipe.policy, starts, k
                 )
