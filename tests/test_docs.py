@@ -92,7 +92,9 @@ def test_the_api_reference_covers_every_package():
     api = {page.stem: page.read_text() for page in (DOCS / "api").glob("*.md")}
     for module_name in PACKAGES[1:]:
         stem = module_name.rsplit(".", 1)[-1]
-        assert f"::: {module_name}" in api.get(stem, ""), f"docs/api/{stem}.md renders {module_name}"
+        assert f"::: {module_name}" in api.get(stem, ""), (
+            f"docs/api/{stem}.md renders {module_name}"
+        )
 
 
 def python_blocks(path: Path) -> list[str]:
@@ -136,6 +138,7 @@ def test_readme_links_into_the_docs_exist():
 
 def yaml_keys(path: Path) -> list[str]:
     """The leaf keys a group file sets (`a.b` for nested ones), without Hydra's `defaults`."""
+
     def walk(node, prefix=""):
         for key, value in node.items():
             if key == "defaults":
@@ -144,6 +147,7 @@ def yaml_keys(path: Path) -> list[str]:
                 yield from walk(value, f"{prefix}{key}.")
             else:
                 yield f"{prefix}{key}"
+
     return list(walk(yaml.safe_load(path.read_text()) or {}))
 
 
@@ -162,7 +166,9 @@ GROUP_PAGES = {
 }
 
 
-@pytest.mark.skipif(not CONF.is_dir(), reason="the config tree is not at torchrl_cvae/pipeline/conf")
+@pytest.mark.skipif(
+    not CONF.is_dir(), reason="the config tree is not at torchrl_cvae/pipeline/conf"
+)
 @pytest.mark.parametrize("group", sorted(GROUP_PAGES))
 def test_config_pages_name_every_key(group):
     page = (DOCS / "config" / GROUP_PAGES[group]).read_text()
@@ -176,7 +182,9 @@ def test_config_pages_name_every_key(group):
             )
 
 
-@pytest.mark.skipif(not CONF.is_dir(), reason="the config tree is not at torchrl_cvae/pipeline/conf")
+@pytest.mark.skipif(
+    not CONF.is_dir(), reason="the config tree is not at torchrl_cvae/pipeline/conf"
+)
 def test_config_index_names_every_top_level_key():
     page = (DOCS / "config" / "index.md").read_text()
     root = yaml.safe_load((CONF / "cvae_mbpo.yaml").read_text())
@@ -185,7 +193,9 @@ def test_config_index_names_every_top_level_key():
             assert f"`{key}`" in page, f"docs/config/index.md does not name {key}"
 
 
-@pytest.mark.skipif(not CONF.is_dir(), reason="the config tree is not at torchrl_cvae/pipeline/conf")
+@pytest.mark.skipif(
+    not CONF.is_dir(), reason="the config tree is not at torchrl_cvae/pipeline/conf"
+)
 def test_every_algorithm_has_a_page():
     listed = nav_pages(mkdocs_config()["nav"])
     for path in (CONF / "algorithm").glob("*.yaml"):

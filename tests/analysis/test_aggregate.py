@@ -2,7 +2,6 @@
 
 import json
 import math
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -242,6 +241,8 @@ def test_the_command_writes_tables_figures_and_summary(sweep, tmp_path):
     summary = (out / "summary.md").read_text()
     assert "| inverted_pendulum | cvae_mbpo | 140 | 2/3 |" in summary
     assert summary.startswith("Written by `python ")
-    assert "no run folders" in run_script("torchrl_cvae.analysis.aggregate", tmp_path / "none").stderr
+    assert (
+        "no run folders" in run_script("torchrl_cvae.analysis.aggregate", tmp_path / "none").stderr
+    )
     run_script("torchrl_cvae.analysis.aggregate", sweep / "reacher", "--out", out, "--reps", "500")
     assert "(no task of these runs has a threshold" in (out / "summary.md").read_text()

@@ -1,7 +1,6 @@
 """The calibration harness: its scores on cases with known answers, the simulator oracle, a run."""
 
 import math
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -107,17 +106,35 @@ def test_the_simulator_oracle_restarts_from_each_start_state(run_dir):
 @pytest.mark.slow  # trains a run (or runs the command end to end)
 def test_the_command_scores_both_families_on_a_run(run_dir, tmp_path):
     calibrate_world_model.main(
-        [str(run_dir), "--starts", "15", "--horizon", "2", "--draws", "3", "--train-other",
-         "--max-epochs", "2", "--out", str(tmp_path)]
+        [
+            str(run_dir),
+            "--starts",
+            "15",
+            "--horizon",
+            "2",
+            "--draws",
+            "3",
+            "--train-other",
+            "--max-epochs",
+            "2",
+            "--out",
+            str(tmp_path),
+        ]
     )
     table = pd.read_csv(tmp_path / "calibration.csv")
     assert set(table["model"]) == {"cvae", "ensemble"} and set(table["k"]) <= {1, 2}
     cvae_signals = set(table.loc[table.model == "cvae", "signal"])
     assert cvae_signals == {
-        "decoder_variance", "prior_variance", "latent_spread", "latent_gjs", "encoder_kl"
+        "decoder_variance",
+        "prior_variance",
+        "latent_spread",
+        "latent_gjs",
+        "encoder_kl",
     }
     assert set(table.loc[table.model == "ensemble", "signal"]) == {
-        "disagreement", "gjs", "aleatoric_variance"
+        "disagreement",
+        "gjs",
+        "aleatoric_variance",
     }
     for name in ("calibration.png", "calibration_scatter.png", "calibration.json"):
         assert (tmp_path / name).exists(), name
@@ -129,8 +146,11 @@ def test_bad_arguments_and_model_free_runs_are_refused(tmp_path, capsys):
     assert "--starts must be at least 10, got 5" in capsys.readouterr().err
     run = tmp_path / "sac"
     cvae_mbpo.train(
-        validate(compose_run_config("preset=smoke", "algorithm=sac", "total_frames=100",
-                                    f"run_dir={run}"))
+        validate(
+            compose_run_config(
+                "preset=smoke", "algorithm=sac", "total_frames=100", f"run_dir={run}"
+            )
+        )
     )
     with pytest.raises(SystemExit, match="model-free run"):
         calibrate_world_model.main([str(run), "--out", str(tmp_path)])

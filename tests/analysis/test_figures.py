@@ -1,7 +1,6 @@
 """The analysis figures on real (tiny) runs: trained-run loading, t-SNE, trajectories, prior KL."""
 
 import json
-import sys
 from pathlib import Path
 
 import numpy as np

@@ -98,7 +98,9 @@ class TestCVAEWorldModel:
 
         env = make_env(termination_fn=terminate_high)
         start = start_states(64)
-        ro = env.rollout(6, policy=make_actor(), tensordict=start, break_when_any_done=False, set_state=True)
+        ro = env.rollout(
+            6, policy=make_actor(), tensordict=start, break_when_any_done=False, set_state=True
+        )
         assert ro.shape == (64, 6)
         done = ro["next", "done"].squeeze(-1)
         torch.testing.assert_close(done, ro["next", "observation"][..., 0] > 0.5)

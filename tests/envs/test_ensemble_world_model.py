@@ -49,7 +49,9 @@ def label_members(ens):
 def imagine(env, policy, start, horizon):
     """MBPO's branched rollout as a script would write it: model-agnostic."""
     with torch.no_grad():
-        rollout = env.rollout(horizon, policy=policy, tensordict=start, break_when_any_done=False, set_state=True)
+        rollout = env.rollout(
+            horizon, policy=policy, tensordict=start, break_when_any_done=False, set_state=True
+        )
     buffer = TensorDictReplayBuffer(storage=LazyTensorStorage(10_000))
     buffer.extend(rollout.reshape(-1))
     return rollout, buffer

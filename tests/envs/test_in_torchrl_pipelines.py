@@ -28,8 +28,9 @@ def make_world_model(kind, **kwargs):
     model = (
         make_tiny_cvae(OBS, ACT)
         if kind == "cvae"
-        else GaussianEnsemble(OBS, ACT, num_members=3, num_elites=2, num_cells=(8,),
-                              weight_decays=(0.0, 0.0))
+        else GaussianEnsemble(
+            OBS, ACT, num_members=3, num_elites=2, num_cells=(8,), weight_decays=(0.0, 0.0)
+        )
     )
     env_class = CVAEWorldModel if kind == "cvae" else EnsembleWorldModel
     return env_class(
@@ -106,8 +107,10 @@ def test_planners_return_in_spec_actions_when_branches_terminate(kind, planner):
     else:
         value = ValueOperator(torch.nn.Linear(OBS, 1), in_keys=["observation"])
         module = MPPIPlanner(
-            env, TDLambdaEstimator(gamma=0.99, lmbda=0.95, value_network=value),
-            temperature=1.0, **common,
+            env,
+            TDLambdaEstimator(gamma=0.99, lmbda=0.95, value_network=value),
+            temperature=1.0,
+            **common,
         )
     state = TensorDict(observation=torch.full((OBS,), 0.9), batch_size=[])
     with torch.no_grad():
@@ -155,12 +158,14 @@ def test_specs_from_the_real_env_keep_the_start_state_spec(kind):
     model = (
         make_tiny_cvae(10, 2)
         if kind == "cvae"
-        else GaussianEnsemble(10, 2, num_members=3, num_elites=2, num_cells=(8,),
-                              weight_decays=(0.0, 0.0))
+        else GaussianEnsemble(
+            10, 2, num_members=3, num_elites=2, num_cells=(8,), weight_decays=(0.0, 0.0)
+        )
     )
     env_class = CVAEWorldModel if kind == "cvae" else EnsembleWorldModel
-    env = env_class(model, observation_spec=Unbounded(shape=(10,)),
-                    action_spec=real.action_spec_unbatched)
+    env = env_class(
+        model, observation_spec=Unbounded(shape=(10,)), action_spec=real.action_spec_unbatched
+    )
     env.set_specs_from_env(real)
     assert list(env.state_spec.keys()) == ["observation"]
     wrapped = TransformedEnv(env, StepCounter(max_steps=4))

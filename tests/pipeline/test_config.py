@@ -1,6 +1,5 @@
 """The Hydra tree composes for every task and preset, and validation names the bad key."""
 
-import sys
 from pathlib import Path
 
 import pytest
@@ -11,7 +10,9 @@ ROOT = Path(__file__).resolve().parents[2]
 
 from torchrl_cvae.pipeline.config import ConfigError, validate
 
-TASKS = sorted(p.stem for p in (ROOT / "torchrl_cvae" / "pipeline" / "conf" / "task").glob("*.yaml"))
+TASKS = sorted(
+    p.stem for p in (ROOT / "torchrl_cvae" / "pipeline" / "conf" / "task").glob("*.yaml")
+)
 
 
 @pytest.mark.parametrize("task", TASKS)
@@ -78,9 +79,9 @@ def test_no_value_is_written_twice():
 
     schemas = [schema.RunConfig, *(part.schema for reg in PART_REGISTRIES for part in reg)]
     schemas += [schema.TaskConfig, schema.RolloutConfig, schema.LoggerConfig]
-    for schema in schemas:
-        for f in dataclasses.fields(schema):
-            assert f.default in (dataclasses.MISSING, "???", None), (schema.__name__, f.name)
+    for section in schemas:
+        for f in dataclasses.fields(section):
+            assert f.default in (dataclasses.MISSING, "???", None), (section.__name__, f.name)
 
 
 @pytest.mark.parametrize(
@@ -126,8 +127,14 @@ def test_no_value_is_written_twice():
             ["algorithm=cvae_no_adapt", "model.name=gru"],
             r"^model.name='gru' is not known; choose one of \['cvae', 'ensemble'\].$",
         ),
-        (["adaptation.name=coral"], r"^adaptation.name='coral' is not known; choose one of \['mmd'\].$"),
-        (["policy.name=td3"], r"^policy.name='td3' is not known; choose one of \['ddpg', 'sac'\].$"),
+        (
+            ["adaptation.name=coral"],
+            r"^adaptation.name='coral' is not known; choose one of \['mmd'\].$",
+        ),
+        (
+            ["policy.name=td3"],
+            r"^policy.name='td3' is not known; choose one of \['ddpg', 'sac'\].$",
+        ),
         (
             ["gate=macura", "gate.name=pets"],
             r"^gate.name='pets' is not known; choose one of \['m2ac', 'macura'\].$",
@@ -163,7 +170,10 @@ def test_bad_values_name_the_key(overrides, message):
 def test_algorithm_name_must_be_the_composed_algorithm():
     # algorithm.name=mbpo on top of algorithm=cvae_mbpo would label a CVAE run "mbpo"
     cfg = composed("algorithm=cvae_mbpo", "algorithm.name=mbpo")
-    with pytest.raises(ConfigError, match=r"algorithm.name='mbpo' but the composed algorithm is algorithm=cvae_mbpo"):
+    with pytest.raises(
+        ConfigError,
+        match=r"algorithm.name='mbpo' but the composed algorithm is algorithm=cvae_mbpo",
+    ):
         validate(cfg, algorithm_choice="cvae_mbpo")
     assert validate(composed("algorithm=mbpo"), algorithm_choice="mbpo").algorithm.name == "mbpo"
 
@@ -208,5 +218,8 @@ def test_a_users_config_directory_composes_the_packaged_configs(tmp_path):
     with initialize_config_dir(config_dir=str(tmp_path), version_base="1.3"):
         cfg = validate(compose("experiment", overrides=["algorithm=mbpo"]))
     assert (cfg.seed, cfg.task.utd_ratio, cfg.task.name, cfg.model.name) == (
-        7, 5, "inverted_pendulum", "ensemble"
+        7,
+        5,
+        "inverted_pendulum",
+        "ensemble",
     )

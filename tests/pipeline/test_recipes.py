@@ -3,8 +3,6 @@
 import ast
 import inspect
 import os
-import sys
-from pathlib import Path
 
 import pandas as pd
 import pytest
@@ -51,9 +49,10 @@ def test_each_algorithm_runs_and_resumes_exactly(tmp_path, algorithm):
     assert ("model/rounds" in full.columns) == model_based
     if model_based:
         assert full["model/rounds"].tolist() == [0, 1, 1, 2]
-        assert full["model/holdout_one_step_mse"].iloc[-1] < full[
-            "model/holdout_zero_change_mse"
-        ].iloc[-1]
+        assert (
+            full["model/holdout_one_step_mse"].iloc[-1]
+            < full["model/holdout_zero_change_mse"].iloc[-1]
+        )
     adapts = algorithm in ("cvae_mbpo", "ampo")
     assert ("model/mmd_last" in full.columns) == adapts
     if adapts:
@@ -96,7 +95,11 @@ def test_the_loop_has_no_per_algorithm_code():
     assert not literals & names, literals & names
     attributes = {node.attr for node in ast.walk(tree) if isinstance(node, ast.Attribute)}
     assert "name" not in attributes - {"__name__"} or _only_labels(tree)
-    calls = {n.func.id for n in ast.walk(tree) if isinstance(n, ast.Call) and isinstance(n.func, ast.Name)}
+    calls = {
+        n.func.id
+        for n in ast.walk(tree)
+        if isinstance(n, ast.Call) and isinstance(n.func, ast.Name)
+    }
     assert "isinstance" not in calls and "type" not in calls
     branches = [ast.unparse(n.test) for n in ast.walk(tree) if isinstance(n, (ast.If, ast.While))]
     model_branches = [b for b in branches if "recipe." in b]
@@ -109,7 +112,9 @@ def test_the_loop_has_no_per_algorithm_code():
 
 def _only_labels(tree: ast.AST) -> bool:
     # ``cfg.algorithm.name`` and ``cfg.task.name`` may label the progress bar, nothing else.
-    uses = [ast.unparse(n) for n in ast.walk(tree) if isinstance(n, ast.Attribute) and n.attr == "name"]
+    uses = [
+        ast.unparse(n) for n in ast.walk(tree) if isinstance(n, ast.Attribute) and n.attr == "name"
+    ]
     return set(uses) <= {"cfg.algorithm.name", "cfg.task.name"}
 
 

@@ -1,7 +1,6 @@
 """End-to-end runs of sota_scripts/cvae_mbpo.py with the smoke preset."""
 
 import os
-import sys
 from pathlib import Path
 
 import pandas as pd
@@ -30,8 +29,12 @@ def test_smoke_preset_end_to_end(tmp_path):
     """The fast tier's smoke run: the installed command, from a folder outside the checkout."""
     run_dir = tmp_path / "run"
     proc = run_script(
-        "torchrl_cvae.pipeline", "preset=smoke", f"run_dir={run_dir}", "progress=true",
-        timeout=600, cwd=tmp_path,
+        "torchrl_cvae.pipeline",
+        "preset=smoke",
+        f"run_dir={run_dir}",
+        "progress=true",
+        timeout=600,
+        cwd=tmp_path,
     )
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert f"results: {run_dir}/metrics.csv" in proc.stdout

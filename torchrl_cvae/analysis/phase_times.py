@@ -1,6 +1,6 @@
 """Seconds per real env step of a finished run, split by phase, from its metrics.csv.
 
-    python -m torchrl_cvae.analysis.phase_times runs/inverted_pendulum/cvae_mbpo/seed0/metrics.csv
+python -m torchrl_cvae.analysis.phase_times runs/inverted_pendulum/cvae_mbpo/seed0/metrics.csv
 """
 
 from __future__ import annotations

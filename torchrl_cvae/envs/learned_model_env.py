@@ -123,7 +123,10 @@ class LearnedModelEnv(ModelBasedEnvBase):
             raise TypeError(
                 f"world_model must expose a `step_module` (got {type(world_model).__name__})."
             )
-        dims = (getattr(world_model, "observation_dim", None), getattr(world_model, "action_dim", None))
+        dims = (
+            getattr(world_model, "observation_dim", None),
+            getattr(world_model, "action_dim", None),
+        )
         if None not in dims and (observation_spec.shape[-1:], action_spec.shape[-1:]) != (
             (dims[0],),
             (dims[1],),

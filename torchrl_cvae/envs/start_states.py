@@ -30,7 +30,9 @@ class StartStates:
         torch.Size([4, 2])
     """
 
-    def __init__(self, source: StartStateSource, observation_key: str, observation_dim: int) -> None:
+    def __init__(
+        self, source: StartStateSource, observation_key: str, observation_dim: int
+    ) -> None:
         if isinstance(source, torch.Tensor):
             if source.ndim != 2 or source.shape[-1] != observation_dim:
                 raise ValueError(
@@ -53,7 +55,9 @@ class StartStates:
         """``n`` observations ``[n, obs_dim]`` drawn uniformly with replacement."""
         size = len(self)
         if size == 0:
-            raise ValueError("the world model's start-state source is empty: add real states first.")
+            raise ValueError(
+                "the world model's start-state source is empty: add real states first."
+            )
         gen_device = generator.device if generator is not None else device
         index = torch.randint(size, (n,), generator=generator, device=gen_device)
         if isinstance(self.source, torch.Tensor):

@@ -249,7 +249,11 @@ class CVAE(TensorDictModuleBase):
             in_keys=[observation_key, PREDICTED_TARGET],
             out_keys=[PREDICTED_OBSERVATION, PREDICTED_REWARD],
         )
-        self.__dict__["_samplers"] = (sample_posterior.module, sample_prior.module, sample_target.module)
+        self.__dict__["_samplers"] = (
+            sample_posterior.module,
+            sample_prior.module,
+            sample_target.module,
+        )
         # The two paths reuse the modules above; they are kept out of the module tree so the
         # state dict lists every parameter once.
         self.__dict__["_training_path"] = TensorDictSequential(

@@ -77,7 +77,9 @@ def validate(cfg: DictConfig, *, algorithm_choice: str | None = None) -> DictCon
         typed[registry.group] = _merge(part.schema, section, prefix=f"{registry.group}.")
     missing = sorted(OmegaConf.missing_keys(typed))
     if missing:
-        raise ConfigError(f"no value for {missing}; set it in the YAML tree or on the command line.")
+        raise ConfigError(
+            f"no value for {missing}; set it in the YAML tree or on the command line."
+        )
     _check_algorithm(typed.algorithm.name, algorithm_choice)
     _check_parts(typed)
     _check_values(typed)

@@ -8,7 +8,7 @@ from typing import Any, Literal
 import torch
 from tensordict import TensorDict, TensorDictBase
 
-from torchrl_cvae.modules.cvae import CVAE
+from torchrl_cvae.modules.cvae import CVAE  # noqa: F401 (the doctest builds one)
 from torchrl_cvae.modules.protocols import AdaptableWorldModel
 from torchrl_cvae.objectives.functional import DEFAULT_MMD_BANDWIDTHS
 from torchrl_cvae.objectives.mmd import MMDLoss
