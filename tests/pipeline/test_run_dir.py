@@ -19,6 +19,7 @@ from torchrl_cvae.pipeline import run_dir as run_dir_module
 from torchrl_cvae.pipeline.config import ConfigError, validate
 from torchrl_cvae.pipeline.factories import TIME_COLUMNS
 from torchrl_cvae.pipeline.loop_state import run_state
+from torchrl_cvae.pipeline import run_guard
 from torchrl_cvae.pipeline.run_dir import RunError
 
 # Checkpoints every 20 env steps, rows every 100: most checkpoints fall between two rows.
@@ -47,8 +48,10 @@ def uninterrupted(tmp_path_factory):
 
 
 def kill_at_call(monkeypatch, name, n):
-    """Make the n-th call of ``cvae_mbpo.<name>`` raise :class:`SimulatedKill`."""
-    real, calls = getattr(cvae_mbpo, name), [0]
+    """Make the n-th call of ``<name>`` in the loop (or, for ``save_checkpoint``, in the run
+    guard that writes checkpoints) raise :class:`SimulatedKill`."""
+    module = run_guard if name == "save_checkpoint" else cvae_mbpo
+    real, calls = getattr(module, name), [0]
 
     def wrapped(*args, **kwargs):
         calls[0] += 1
@@ -56,7 +59,7 @@ def kill_at_call(monkeypatch, name, n):
             raise SimulatedKill(f"{name} call {n}")
         return real(*args, **kwargs)
 
-    monkeypatch.setattr(cvae_mbpo, name, wrapped)
+    monkeypatch.setattr(module, name, wrapped)
 
 
 @pytest.mark.slow
