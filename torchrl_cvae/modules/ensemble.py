@@ -287,7 +287,8 @@ class GaussianEnsemble(nn.Module):
         weight, bias = self.weights[-1], self.biases[-1]
         if members is not None:
             weight, bias = weight[members], bias[members]
-        loc, raw_log_var = torch.baddbmm(bias, h, weight).chunk(2, dim=-1)
+        # float32 from here on: under bf16 autocast only the matmuls run in bfloat16
+        loc, raw_log_var = torch.baddbmm(bias, h, weight).float().chunk(2, dim=-1)
         return loc, soft_clamp_log_var(raw_log_var, self.min_log_var, self.max_log_var)
 
     def _per_member(self, condition: torch.Tensor) -> tuple[torch.Tensor, torch.Size]:
@@ -354,8 +355,9 @@ class GaussianEnsemble(nn.Module):
         """AMPO's features: each member's last hidden layer, ``[E, N, H]``, for real and for
         simulated ``(s, a)``; ``feature`` and ``update`` are the CVAE's options, unused here."""
         obs, act = self.observation_key, self.action_key
-        return tuple(  # type: ignore[return-value]
-            self.features(td.get(obs), td.get(act)).flatten(1, -2) for td in (real, simulated)
+        return tuple(  # type: ignore[return-value]  (float32: the kernel's distances)
+            self.features(td.get(obs), td.get(act)).flatten(1, -2).float()
+            for td in (real, simulated)
         )
 
     def adaptation_parameters(self, update: str = "prior") -> list[nn.Parameter]:

@@ -128,7 +128,8 @@ class GaussianMLP(nn.Module):
                 f"GaussianMLP expects inputs totalling {self.in_features} features, "
                 f"got {[list(t.shape) for t in inputs]}."
             )
-        loc, raw_log_var = self.net(x).chunk(2, dim=-1)
+        # float32 from here on: under bf16 autocast only the matmuls above run in bfloat16
+        loc, raw_log_var = self.net(x).float().chunk(2, dim=-1)
         log_var = soft_clamp_log_var(raw_log_var, self.min_log_var, self.max_log_var)
         return loc, torch.exp(0.5 * log_var)
 

@@ -35,6 +35,8 @@ from torchrl.modules import (
     ValueOperator,
 )
 
+from torchrl_cvae.utils.precision import float32_outputs
+
 __all__ = [
     "make_ddpg_actor",
     "make_ddpg_exploration_policy",
@@ -95,11 +97,13 @@ def make_sac_actor(
         raise ValueError(f"observation_dim must be positive, got {observation_dim}.")
     action_dim = _check_action_spec(action_spec)
     net = nn.Sequential(
-        MLP(
-            in_features=observation_dim,
-            out_features=2 * action_dim,
-            num_cells=list(num_cells),
-            activation_class=activation_class,
+        float32_outputs(  # loc, scale and log-probabilities in float32 under bf16 autocast
+            MLP(
+                in_features=observation_dim,
+                out_features=2 * action_dim,
+                num_cells=list(num_cells),
+                activation_class=activation_class,
+            )
         ),
         NormalParamExtractor(scale_mapping="biased_softplus_1.0", scale_lb=scale_lb),
     )
@@ -157,11 +161,13 @@ def make_sac_qvalue(
         raise ValueError(
             f"observation_dim and action_dim must be positive, got {observation_dim}, {action_dim}."
         )
-    net = MLP(
-        in_features=observation_dim + action_dim,
-        out_features=1,
-        num_cells=list(num_cells),
-        activation_class=activation_class,
+    net = float32_outputs(  # Q values and TD targets in float32 under bf16 autocast
+        MLP(
+            in_features=observation_dim + action_dim,
+            out_features=1,
+            num_cells=list(num_cells),
+            activation_class=activation_class,
+        )
     )
     return ValueOperator(net, in_keys=["observation", "action"], out_keys=["state_action_value"])
 
@@ -207,11 +213,13 @@ def make_ddpg_actor(
     if observation_dim <= 0:
         raise ValueError(f"observation_dim must be positive, got {observation_dim}.")
     action_dim = _check_action_spec(action_spec)
-    net = MLP(
-        in_features=observation_dim,
-        out_features=action_dim,
-        num_cells=list(num_cells),
-        activation_class=activation_class,
+    net = float32_outputs(
+        MLP(
+            in_features=observation_dim,
+            out_features=action_dim,
+            num_cells=list(num_cells),
+            activation_class=activation_class,
+        )
     )
     return TensorDictSequential(
         TensorDictModule(net, in_keys=["observation"], out_keys=["_action_preactivation"]),

@@ -22,6 +22,7 @@ from torchrl_cvae.envs.tasks import TASKS
 from torchrl_cvae.pipeline.recipes import PART_REGISTRIES, WORLD_MODELS
 from torchrl_cvae.pipeline.registry import ConfigError
 from torchrl_cvae.pipeline.schema import RunConfig, at_least, choice, layer_widths, positive
+from torchrl_cvae.utils.precision import PRECISIONS
 
 __all__ = ["ConfigError", "algorithm_names", "validate"]
 
@@ -125,6 +126,7 @@ def _check_parts(typed: DictConfig) -> None:
 def _check_values(typed: DictConfig) -> None:
     choice("task.name", typed.task.name, set(TASKS))
     choice("device", typed.device, {"cpu", "cuda", "auto"})
+    choice("precision", typed.precision, set(PRECISIONS))
     if typed.resume not in (True, False, "auto"):
         raise ConfigError(f"resume={typed.resume!r} is not allowed; choose true, false or auto.")
     if typed.threads is not None:

@@ -171,6 +171,7 @@ class RunConfig:
     max_nonfinite_env_steps: int = MISSING
     progress: bool = MISSING
     compile: bool = MISSING
+    precision: str = MISSING
     threads: int | None = MISSING
 
 

@@ -57,6 +57,7 @@ from torchrl_cvae.pipeline.recipes import make_recipe
 from torchrl_cvae.pipeline.run_dir import RunError, RunStart, prepare_run_dir
 from torchrl_cvae.pipeline.run_guard import RunGuard
 from torchrl_cvae.record import MetricsCSV
+from torchrl_cvae.utils import autocast
 
 # tensordict 0.14 reads a deprecated dynamo flag whenever torch.compile traces a module: noise only.
 warnings.filterwarnings("ignore", message=".*inline_inbuilt_nn_modules is deprecated")
@@ -112,6 +113,7 @@ def run_loop(cfg: DictConfig, start: RunStart, guard: RunGuard) -> None:
         restore_run_state(start.checkpoint, loop=loop, **checkpointed)
         guard.status.write("running", env_steps=loop.env_steps)  # where it resumed, not 0
     state = lambda: run_state(loop=loop, **checkpointed)  # noqa: E731
+    precision = lambda: autocast(cfg.precision, device)  # noqa: E731  (fp32: nothing)
     batch_size = cfg.policy.batch_size
 
     # ---------------------------------------------------------------------------- loop
@@ -142,10 +144,10 @@ def run_loop(cfg: DictConfig, start: RunStart, guard: RunGuard) -> None:
         if recipe.has_world_model and cadence.should_train_model(env_steps):
             # Model-training round on all real data.
             real = real_rb[:]
-            with timer("model_train"):
+            with timer("model_train"), precision():
                 loop.model_metrics = recipe.model_trainer.train(real)
             # Branched rollouts of (at most) k steps from real start states -> model buffer.
-            with timer("rollout"):
+            with timer("rollout"), precision():
                 k = rollout_length(epoch, cfg.task.rollout_schedule)
                 starts = recipe.model_env.sample_start_states(cfg.rollout.batch_size)
                 imagined, rollout_metrics = recipe.rollout(
@@ -158,7 +160,7 @@ def run_loop(cfg: DictConfig, start: RunStart, guard: RunGuard) -> None:
             loop.model_rounds += 1
             # Model adaptation: simulated (s, a) features pulled towards real ones.
             if recipe.adapter is not None and cadence.should_adapt(epoch):
-                with timer("adapt"):
+                with timer("adapt"), precision():
                     simulated = model_rb[:].select("observation", "action")
                     loop.model_metrics |= recipe.adapter.adapt(
                         real, simulated, steps=cfg.adaptation.steps
@@ -166,7 +168,7 @@ def run_loop(cfg: DictConfig, start: RunStart, guard: RunGuard) -> None:
 
         if cadence.should_update_policy(env_steps):
             # G policy updates per env step, each on an exact real_ratio mix of real and model data.
-            with timer("policy"):
+            with timer("policy"), precision():
                 for _ in range(batch.numel() * recipe.utd_ratio):
                     mixed = sample_mixed(real_rb, model_rb, batch_size, recipe.real_ratio)
                     loop.add_policy_metrics(updater.update(mixed), policy_keys)

@@ -8,12 +8,21 @@ snapshot. :func:`fit_with_early_stopping` also accepts a vector score (one entry
 member): an epoch counts as an improvement when *any* member improves, each member's best score
 is tracked separately, and the snapshot is the whole model at the last improving epoch (mbrl-lib's
 rule, not MBPO's per-member snapshots; the trainer re-scores the restored weights).
+
+What the first epoch is compared with (``baseline``): MBPO starts every member's best at 1e10, so
+the first epoch always counts as an improvement and a round never hands back the weights it
+started from (``"first_epoch"``, the ensemble trainer's rule). ``"before_training"`` compares with
+the score of the weights before the fit and restores those weights when no epoch beats them by
+``min_improvement``: a model on a plateau of the hold-out score (per-epoch gains below 1 %) then
+discards every round's training and cannot leave it (``investigations/ensemble_early_stopping.py``:
+MBPO's Reacher seed 4). The CVAE trainer keeps ``"before_training"``, the rule its runs used.
 """
 
 from __future__ import annotations
 
 import copy
 import itertools
+import math
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from typing import Any
@@ -23,7 +32,16 @@ from tensordict import TensorDictBase
 from torch import nn
 from tqdm.auto import tqdm
 
-__all__ = ["FitResult", "fit_with_early_stopping", "holdout_score", "holdout_split"]
+__all__ = [
+    "BASELINES",
+    "FitResult",
+    "fit_with_early_stopping",
+    "holdout_score",
+    "holdout_split",
+]
+
+#: What the first epoch's score is compared with, see :func:`fit_with_early_stopping`.
+BASELINES = ("before_training", "first_epoch")
 
 
 def holdout_split(
@@ -93,7 +111,8 @@ class FitResult:
 
     Attributes:
         epochs: epochs run.
-        best: the best hold-out score (a float, or a float64 tensor of per-member bests).
+        best: the best hold-out score (a float, or a float64 tensor of per-member bests); with
+            ``baseline="first_epoch"``, ``inf`` for an entry no epoch gave a finite score.
         nonfinite_steps: optimiser steps skipped because the loss was not finite.
     """
 
@@ -112,6 +131,7 @@ def fit_with_early_stopping(
     max_epochs: int | None,
     patience: int,
     min_improvement: float,
+    baseline: str = "before_training",
     progress: bool = False,
     desc: str = "model",
 ) -> FitResult:
@@ -125,6 +145,13 @@ def fit_with_early_stopping(
     ``module.state_dict()``; ``patience`` epochs in a row without one, or ``max_epochs`` (``None``:
     no cap, as in MBPO), end the fit, and the last snapshot is loaded back.
 
+    ``baseline`` sets the best scores the first epoch meets: ``"before_training"`` (default)
+    scores the weights before the first epoch, and they are the first snapshot, so a fit in which
+    no epoch beats them by ``min_improvement`` restores them and keeps none of its training;
+    ``"first_epoch"`` starts every best at ``inf`` (MBPO's 1e10), so any finite score of the first
+    epoch improves and the fit keeps at least the first epoch's weights (the weights before it are
+    restored only when no epoch scores a finite value).
+
     Examples:
         >>> net = nn.Linear(1, 1)
         >>> x = torch.linspace(-1, 1, 64)[:, None]
@@ -137,7 +164,11 @@ def fit_with_early_stopping(
         >>> result.best < 0.01
         True
     """
-    best, vector = _as_list(score_fn())
+    if baseline not in BASELINES:
+        raise ValueError(f"baseline must be one of {BASELINES}, got {baseline!r}.")
+    # first_epoch: the bests are set (to inf) once the first score shows how many there are.
+    unset = baseline == "first_epoch"
+    best, vector = (None, False) if unset else _as_list(score_fn())
     best_state = copy.deepcopy(module.state_dict())
     stale = nonfinite = 0
     epochs = range(1, max_epochs + 1) if max_epochs is not None else itertools.count(1)
@@ -152,10 +183,12 @@ def fit_with_early_stopping(
             optimizer.zero_grad(set_to_none=True)
             loss.backward()
             optimizer.step()
-        current, _ = _as_list(score_fn())
+        current, is_vector = _as_list(score_fn())
+        if best is None:
+            best, vector = [math.inf] * len(current), is_vector
         bar.update(1)
         bar.set_postfix(holdout=f"{sum(current) / len(current):.4g}")
-        improved = [(b - c) / max(abs(b), 1e-8) > min_improvement for b, c in zip(best, current)]
+        improved = [_improves(b, c, min_improvement, unset) for b, c in zip(best, current)]
         if any(improved):
             best = [c if i else b for b, c, i in zip(best, current, improved)]
             stale = 0
@@ -165,12 +198,23 @@ def fit_with_early_stopping(
             if stale >= patience:
                 break
     bar.close()
+    if best is None:  # no epoch ran (max_epochs=0)
+        best, vector = _as_list(score_fn())
     module.load_state_dict(best_state)
     return FitResult(
         epochs=epoch,
         best=torch.tensor(best, dtype=torch.float64) if vector else best[0],
         nonfinite_steps=nonfinite,
     )
+
+
+def _improves(best: float, current: float, min_improvement: float, unset: bool) -> bool:
+    # Relative improvement over |best| (a score may be negative: an NLL; a NaN never improves).
+    # With unset (the first_epoch baseline) a best of inf is one no epoch has set yet: any finite
+    # score beats it.
+    if unset and best == math.inf:
+        return math.isfinite(current)
+    return (best - current) / max(abs(best), 1e-8) > min_improvement
 
 
 def _as_list(score: float | torch.Tensor) -> tuple[list[float], bool]:

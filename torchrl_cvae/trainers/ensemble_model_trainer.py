@@ -13,6 +13,7 @@ from torchrl_cvae.objectives.ensemble_nll import EnsembleNLLLoss
 from torchrl_cvae.objectives.functional import gaussian_nll
 from torchrl_cvae.trainers._checks import check_transitions
 from torchrl_cvae.trainers.early_stopping import (
+    BASELINES,
     fit_with_early_stopping,
     holdout_score,
     holdout_split,
@@ -39,7 +40,8 @@ class EnsembleModelTrainer:
        of the standardised targets
        (:func:`~torchrl_cvae.trainers.early_stopping.fit_with_early_stopping`: an epoch in which
        any member improves by more than ``min_improvement`` resets the patience; the whole
-       ensemble at the last such epoch is restored);
+       ensemble at the last such epoch is restored; as in MBPO the first epoch always counts as
+       an improvement, so a round keeps at least one epoch of training);
     4. re-score the restored members on the hold-out set and make the ``num_elites`` with the
        lowest MSE the elites.
 
@@ -54,6 +56,13 @@ class EnsembleModelTrainer:
         holdout_ratio / max_holdout: the hold-out split. Default: ``0.2`` / ``5000``.
         max_epochs: epoch cap, or ``None`` for none (MBPO). Default: ``200``.
         patience / min_improvement: early stopping. Default: ``5`` / ``0.01``.
+        early_stopping_baseline: what the first epoch's hold-out score is compared with:
+            ``"first_epoch"`` (MBPO: every member's best starts at infinity, so the first epoch
+            always improves) or ``"before_training"`` (the score of the weights the round starts
+            from; a round that does not beat it by ``min_improvement`` restores them and keeps
+            none of its training, which left MBPO's Reacher seed 4 on a plateau for all its
+            rounds: ``investigations/ensemble_early_stopping.py``; the rule of the runs made
+            before this option). Default: ``"first_epoch"``.
         bound_coeff: weight of the log-variance bound penalty. Default: ``0.01``.
         weight_decay_coeff: multiplier of the ensemble's per-layer decays. Default: ``1.0``.
         bootstrap: resample each member's data (``False``: every member sees all rows). Default:
@@ -87,6 +96,7 @@ class EnsembleModelTrainer:
         max_epochs: int | None = 200,
         patience: int = 5,
         min_improvement: float = 0.01,
+        early_stopping_baseline: str = "first_epoch",
         bound_coeff: float = 0.01,
         weight_decay_coeff: float = 1.0,
         bootstrap: bool = True,
@@ -103,6 +113,11 @@ class EnsembleModelTrainer:
             raise ValueError(f"max_holdout must be >= 2, got {max_holdout}.")
         if max_epochs is not None and max_epochs < 1:
             raise ValueError(f"max_epochs must be >= 1 or None, got {max_epochs}.")
+        if early_stopping_baseline not in BASELINES:
+            raise ValueError(
+                f"early_stopping_baseline must be one of {BASELINES}, got "
+                f"{early_stopping_baseline!r}."
+            )
         for name, value in dict(batch_size=batch_size, patience=patience).items():
             if value < 1:
                 raise ValueError(f"{name} must be >= 1, got {value}.")
@@ -113,6 +128,7 @@ class EnsembleModelTrainer:
             max_holdout,
         )
         self.max_epochs, self.patience, self.min_improvement = max_epochs, patience, min_improvement
+        self.early_stopping_baseline = early_stopping_baseline
         self.bootstrap, self.progress = bootstrap, progress
         self.loss = EnsembleNLLLoss(
             ensemble, bound_coeff=bound_coeff, weight_decay_coeff=weight_decay_coeff
@@ -156,6 +172,7 @@ class EnsembleModelTrainer:
             max_epochs=self.max_epochs,
             patience=self.patience,
             min_improvement=self.min_improvement,
+            baseline=self.early_stopping_baseline,
             progress=self.progress,
             desc="model/ensemble",
         )

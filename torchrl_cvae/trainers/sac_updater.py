@@ -113,7 +113,8 @@ class FusedCriticSACLoss(SACLoss):
                 hidden = hidden.view(x.shape[0], n, out_f).transpose(0, 1)
             else:
                 hidden = torch.baddbmm(bias.unsqueeze(-2), hidden, weight.transpose(-1, -2))
-        hidden = hidden.reshape(hidden.shape[0], *batch_shape, hidden.shape[-1])
+        # float32 Q values (and so TD targets) under bf16 autocast, as the critic MLP's own hook
+        hidden = hidden.float().reshape(hidden.shape[0], *batch_shape, hidden.shape[-1])
         return TensorDict({out_key: hidden}, batch_size=hidden.shape[:-1])
 
 

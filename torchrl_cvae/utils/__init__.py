@@ -1,4 +1,4 @@
-"""Run utilities: atomic checkpoints and random-number state."""
+"""Run utilities: atomic checkpoints, random-number state and mixed precision."""
 
 from torchrl_cvae.utils.checkpoint import (
     CorruptCheckpointError,
@@ -8,10 +8,14 @@ from torchrl_cvae.utils.checkpoint import (
     save_checkpoint,
     set_rng_state,
 )
+from torchrl_cvae.utils.precision import PRECISIONS, autocast, float32_outputs
 
 __all__ = [
+    "PRECISIONS",
     "CorruptCheckpointError",
     "NonFiniteStateError",
+    "autocast",
+    "float32_outputs",
     "get_rng_state",
     "load_checkpoint",
     "save_checkpoint",

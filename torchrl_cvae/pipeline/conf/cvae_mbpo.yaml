@@ -38,6 +38,8 @@ max_consecutive_nonfinite: 100  # non-finite policy updates in a row before the 
 max_nonfinite_env_steps: 100  # real transitions with NaN/inf (dropped, counted) before it stops
 progress: true                # tqdm progress bar (false for sweeps)
 compile: true                 # torch.compile the policy loss (inductor; eager if compilation fails)
+precision: fp32               # fp32 | bf16: the matmuls of model training, rollouts, adaptation
+                              #   and policy updates in bfloat16 (docs: Training, Precision)
 threads: null                 # torch threads; null: torch's default (all cores), but 1 per run
                               #   in a multirun (-m), whose runs share the cores (progress off too)
 

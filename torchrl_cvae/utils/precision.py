@@ -1,0 +1,59 @@
+"""Mixed precision: the matmuls of a phase in bfloat16, everything else in float32.
+
+Under ``precision="bf16"`` a phase runs inside ``torch.autocast(device_type, torch.bfloat16)``:
+linear layers, ``addmm`` and ``baddbmm`` compute in bfloat16 (4x the float32 matmul rate on a
+CPU with AVX-512 BF16, and the usual training precision on a GPU). The networks hand float32 on
+at their outputs (:func:`float32_outputs`, and the fused critics' and the ensemble's own heads),
+so what bfloat16's 8-bit mantissa would spoil stays float32: the TD targets and Q values,
+log-probabilities and entropies, means and (log-)variances of the Gaussian heads and their
+bounds, distances of the MMD kernel, and every loss reduction. The weights, their gradients and
+the optimiser states are float32 throughout: autocast casts copies of the weights for each
+matmul, so a checkpoint holds float32 weights.
+"""
+
+from __future__ import annotations
+
+import contextlib
+
+import torch
+from torch import nn
+
+#: The values of the pipeline's ``precision``.
+PRECISIONS = ("fp32", "bf16")
+
+
+def autocast(precision: str, device: torch.device | str) -> contextlib.AbstractContextManager:
+    """The context of a phase at ``precision``: autocast to bfloat16, or nothing for fp32.
+
+    Example:
+        >>> with autocast("bf16", "cpu"):
+        ...     (torch.ones(2, 3) @ torch.ones(3, 4)).dtype
+        torch.bfloat16
+        >>> with autocast("fp32", "cpu"):
+        ...     (torch.ones(2, 3) @ torch.ones(3, 4)).dtype
+        torch.float32
+    """
+    if precision not in PRECISIONS:
+        raise ValueError(f"precision must be one of {PRECISIONS}, got {precision!r}.")
+    if precision == "fp32":
+        return contextlib.nullcontext()
+    return torch.autocast(torch.device(device).type, dtype=torch.bfloat16)
+
+
+def _to_float32(module: nn.Module, inputs: tuple, output: torch.Tensor) -> torch.Tensor:
+    # .float() returns the tensor itself when it is float32 already: free outside autocast
+    return output.float() if output.is_floating_point() else output
+
+
+def float32_outputs(module: nn.Module) -> nn.Module:
+    """``module`` with a forward hook that hands its output on as float32 (a no-op outside
+    autocast); its state dict is unchanged. Returns ``module``.
+
+    Example:
+        >>> net = float32_outputs(nn.Linear(3, 2))
+        >>> with autocast("bf16", "cpu"):
+        ...     net(torch.ones(1, 3)).dtype
+        torch.float32
+    """
+    module.register_forward_hook(_to_float32)
+    return module
