@@ -191,3 +191,22 @@ def test_every_algorithm_runs_in_bf16_without_nan_and_keeps_float32_weights(tmp_
 
     dtypes = {t.dtype for t in floats(state["parts"]) if t.is_floating_point()}
     assert dtypes == {torch.float32}, dtypes
+
+
+@pytest.mark.slow
+def test_the_compiled_sac_update_runs_under_bf16():
+    spec = Bounded(-1.0, 1.0, shape=(ACT,))
+
+    def first_update(compile):
+        torch.manual_seed(0)
+        updater = SACUpdater(make_sac_actor(OBS, spec), make_sac_qvalue(OBS, ACT),
+                             action_spec=spec, target_entropy=-2.0, compile=compile)
+        torch.manual_seed(1)
+        with autocast("bf16", "cpu"):
+            return updater, updater.update(policy_batch(256))
+
+    compiled, out = first_update(True)
+    _, eager = first_update(False)
+    assert compiled.compiled  # no fallback to eager under autocast
+    for key in ("loss_actor", "loss_qvalue", "loss_alpha"):
+        torch.testing.assert_close(out[key], eager[key], rtol=RTOL, atol=ATOL)
