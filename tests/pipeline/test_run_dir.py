@@ -1,5 +1,6 @@
 """A run killed at any moment resumes exactly; every refusal of the run folder is one clear line."""
 
+import json
 import os
 import shutil
 from pathlib import Path
@@ -290,3 +291,29 @@ def test_a_run_saved_before_a_key_was_added_resumes(tmp_path):
     OmegaConf.save(saved, run / "config.yaml")
     cvae_mbpo.train(cfg_of(run, "total_frames=200", "resume=true"))
     assert pd.read_csv(run / "metrics.csv")["env_steps"].tolist() == [100, 200]
+
+
+def test_a_full_disk_keeps_the_last_checkpoint_and_says_what_to_free(finished_run, monkeypatch):
+    import errno
+
+    from torchrl_cvae.utils import load_checkpoint
+
+    before = (finished_run / "checkpoint.pt").read_bytes()
+
+    def disk_fills_midway(obj, f, *args, **kwargs):
+        f.write(b"half a checkpoint")  # some bytes land before the disk is full
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(torch, "save", disk_fills_midway)
+    with pytest.raises(RunError) as raised:
+        cvae_mbpo.train(resume_cfg(finished_run))
+    message = str(raised.value)
+    assert "\n" not in message and "the previous one is intact" in message
+    assert "The disk is full: free space under" in message and "resume=auto" in message
+    monkeypatch.undo()
+    # nothing half-written: the old checkpoint loads, no temporary file, whole CSV rows
+    assert (finished_run / "checkpoint.pt").read_bytes() == before
+    load_checkpoint(str(finished_run / "checkpoint.pt"))
+    assert not list(finished_run.glob("*.tmp"))
+    assert pd.read_csv(finished_run / "metrics.csv")["env_steps"].notna().all()
+    assert json.loads((finished_run / "status.json").read_text())["state"] == "failed"

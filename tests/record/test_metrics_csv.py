@@ -44,3 +44,26 @@ def test_numpy_floats_are_written_as_numbers(tmp_path):
     log.write({"a": np.float64(1.5), "b": np.float32(0.25)})
     assert pd.read_csv(tmp_path / "m.csv")["a"].tolist() == [1.5]
     assert pd.read_csv(tmp_path / "m.csv")["b"].tolist() == [0.25]
+
+
+def test_a_failed_write_leaves_the_file_as_it_was(tmp_path, monkeypatch):
+    import csv as csv_module
+    import errno
+
+    path = tmp_path / "metrics.csv"
+    log = MetricsCSV(str(path), ["a", "b"])
+    log.write({"a": 1, "b": 2})
+    before = path.read_bytes()
+
+    class HalfWriter:
+        def __init__(self, f):
+            self.f = f
+
+        def writerow(self, row):
+            self.f.write("3,")  # half a row reaches the file, then the disk is full
+            raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(csv_module, "writer", HalfWriter)
+    with pytest.raises(OSError):
+        log.write({"a": 3, "b": 4})
+    assert path.read_bytes() == before and log.rows == 1

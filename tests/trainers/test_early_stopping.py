@@ -11,10 +11,13 @@ from torchrl_cvae.trainers import (
 )
 
 
-def scripted_fit(scores, *, patience=3, max_epochs=20, min_improvement=0.01, loss=None):
+def scripted_fit(
+    scores, *, patience=3, max_epochs=20, min_improvement=0.01, loss=None, **kwargs
+):
     """A one-parameter model moved by a constant SGD step each epoch, scored by a script.
 
     After epoch k the parameter is -k (lr 1, gradient 1), so the restored value tells the epoch.
+    With the default baseline the script's first score is that of the weights before training.
     """
     module = nn.Linear(1, 1, bias=False)
     with torch.no_grad():
@@ -30,6 +33,7 @@ def scripted_fit(scores, *, patience=3, max_epochs=20, min_improvement=0.01, los
         max_epochs=max_epochs,
         patience=patience,
         min_improvement=min_improvement,
+        **kwargs,
     )
     return result, module.weight.item()
 
@@ -112,6 +116,62 @@ class TestFitWithEarlyStopping:
         assert result.epochs == 6
         torch.testing.assert_close(result.best, torch.tensor([5.0, 7.0], dtype=torch.float64))
         assert weight == -3.0  # snapshot of the last epoch in which a member improved
+
+    def test_negative_scores_improve_relative_to_their_magnitude(self):
+        # an NLL below 0: -10 -> -10.05 is 0.5 % (not enough), -10.05 -> -10.2 is 2 % of |-10|
+        result, weight = scripted_fit([-10.0, -10.05, -10.2, -10.2, -10.2, -10.2])
+        assert result == FitResult(epochs=5, best=-10.2, nonfinite_steps=0)
+        assert weight == -2.0
+
+    def test_plateau_before_training_baseline_discards_the_fit(self):
+        # the weights before training score 1.0; every epoch is better, but by less than 1 %:
+        # the fit stops after 3 epochs and hands back the weights it started from
+        result, weight = scripted_fit([1.0, 0.995, 0.992, 0.991], baseline="before_training")
+        assert result == FitResult(epochs=3, best=1.0, nonfinite_steps=0)
+        assert weight == 0.0
+
+    def test_plateau_first_epoch_baseline_keeps_the_first_epoch(self):
+        # MBPO's rule: the bests start at inf, so epoch 1 (0.995) is an improvement; epochs 2-4
+        # gain less than 1 % on it: stop after epoch 4 with epoch 1's weights
+        result, weight = scripted_fit([0.995, 0.992, 0.991, 0.990], baseline="first_epoch")
+        assert result == FitResult(epochs=4, best=0.995, nonfinite_steps=0)
+        assert weight == -1.0
+
+    def test_first_epoch_baseline_later_improvements_count_from_epoch_one(self):
+        # epoch 2 gains 20 % on epoch 1, epoch 3 0.25 % on epoch 2: epoch 2's weights
+        result, weight = scripted_fit([5.0, 4.0, 3.99, 6.0, 6.0], baseline="first_epoch")
+        assert result == FitResult(epochs=5, best=4.0, nonfinite_steps=0)
+        assert weight == -2.0
+
+    def test_first_epoch_baseline_vector_score(self):
+        scores = [
+            torch.tensor([2.0, 3.0]),  # epoch 1 sets both bests
+            torch.tensor([2.5, 2.0]),  # member 1 improves (33 %)
+            torch.tensor([1.99, 1.99]),  # member 0 by 0.5 %, member 1 by 0.5 %: stale
+            torch.tensor([3.0, 3.0]),
+            torch.tensor([3.0, 3.0]),
+        ]
+        result, weight = scripted_fit(scores, baseline="first_epoch")
+        assert result.epochs == 5 and weight == -2.0
+        torch.testing.assert_close(result.best, torch.tensor([2.0, 2.0], dtype=torch.float64))
+
+    def test_first_epoch_baseline_nonfinite_scores(self):
+        # a NaN first epoch sets no best; the first finite score (epoch 2) beats inf
+        result, weight = scripted_fit([float("nan"), 1.0, 1.0, 1.0, 1.0], baseline="first_epoch")
+        assert result == FitResult(epochs=5, best=1.0, nonfinite_steps=0) and weight == -2.0
+        # no finite score at all: the weights before training come back, the best stays inf
+        result, weight = scripted_fit([float("nan")] * 3, baseline="first_epoch")
+        assert result == FitResult(epochs=3, best=float("inf"), nonfinite_steps=0)
+        assert weight == 0.0
+
+    def test_first_epoch_baseline_does_not_score_before_training(self):
+        calls = []
+        scripted_fit(iter(lambda: calls.append(1) or 1.0, None), baseline="first_epoch")
+        assert len(calls) == 4  # epochs 1-4 (1 + patience), none before the first
+
+    def test_unknown_baseline(self):
+        with pytest.raises(ValueError, match="baseline must be one of"):
+            scripted_fit([1.0], baseline="initial")
 
     def test_real_model_fits(self):
         torch.manual_seed(0)

@@ -110,11 +110,41 @@ class TestEnsembleModelTrainer:
         assert torch.equal(trainer.bootstrap_indices, torch.arange(240).expand(E, 240))
 
     def test_early_stopping_and_max_epochs(self):
+        # nothing can improve: MBPO's rule counts the first epoch as an improvement, then 3 more
         trainer = EnsembleModelTrainer(make_ensemble(), max_epochs=50, patience=3)
-        freeze(trainer)  # nothing can improve
+        freeze(trainer)
+        assert trainer.train(make_transitions((300,)))["nll_epochs"] == 4
+        trainer = EnsembleModelTrainer(
+            make_ensemble(), max_epochs=50, patience=3, early_stopping_baseline="before_training"
+        )
+        freeze(trainer)
         assert trainer.train(make_transitions((300,)))["nll_epochs"] == 3
         trainer = EnsembleModelTrainer(make_ensemble(), max_epochs=2, patience=100)
         assert trainer.train(make_transitions((300,)))["nll_epochs"] == 2
+
+    @pytest.mark.parametrize("baseline", [None, "first_epoch", "before_training"])
+    def test_a_round_on_a_plateau_keeps_its_first_epoch(self, baseline):
+        # Steps too small to gain 1 % on the hold-out score: MBPO's rule (the default) keeps the
+        # first epoch's weights; comparing with the weights before the round hands them back
+        # (the round's training is lost: MBPO's Reacher seed 4 stayed on its plateau that way).
+        torch.manual_seed(0)
+        ens = make_ensemble()
+        rule = {} if baseline is None else dict(early_stopping_baseline=baseline)
+        trainer = EnsembleModelTrainer(ens, max_epochs=50, patience=3, **rule)
+        for group in trainer.optim.param_groups:
+            group["lr"] = 1e-7
+        before = state_of(ens)
+        metrics = trainer.train(make_transitions((300,)))
+        weights = [key for key in before if key.startswith(("weights", "biases"))]
+        changed = [not torch.equal(before[key], ens.state_dict()[key]) for key in weights]
+        if baseline != "before_training":
+            assert metrics["nll_epochs"] == 4 and all(changed)
+        else:
+            assert metrics["nll_epochs"] == 3 and not any(changed)
+
+    def test_unknown_early_stopping_baseline(self):
+        with pytest.raises(ValueError, match="early_stopping_baseline must be one of"):
+            EnsembleModelTrainer(make_ensemble(), early_stopping_baseline="initial")
 
     def test_training_lowers_the_holdout_error(self):
         ens = make_ensemble()

@@ -89,3 +89,23 @@ def test_gym_env_state_resumes_mid_episode():
     for t in range(10, 40):
         out, td = fresh.step_and_maybe_reset(td.set("action", actions[t]))
         assert torch.equal(out["next", "observation"], reference[t - 10]), t
+
+
+def test_a_failed_write_keeps_the_previous_checkpoint(tmp_path, monkeypatch):
+    import errno
+
+    from torchrl_cvae.utils import CheckpointWriteError
+
+    path = str(tmp_path / "ckpt.pt")
+    save_checkpoint(path, {"w": torch.ones(2)})
+
+    def disk_fills_midway(obj, f, *args, **kwargs):
+        f.write(b"half")
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(torch, "save", disk_fills_midway)
+    with pytest.raises(CheckpointWriteError, match=r"previous one is intact\. The disk is full"):
+        save_checkpoint(path, {"w": torch.zeros(2)})
+    monkeypatch.undo()
+    assert not os.path.exists(path + ".tmp")
+    assert torch.equal(load_checkpoint(path)["w"], torch.ones(2))

@@ -165,11 +165,16 @@ def write_config(cfg: DictConfig, path: str) -> None:
 
 def _write_atomically(path: str, text: str) -> None:
     tmp = path + ".tmp"
-    with open(tmp, "w") as f:
-        f.write(text)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
+    try:
+        with open(tmp, "w") as f:
+            f.write(text)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except OSError:  # a full disk: no stray temporary file, the old file stays
+        if os.path.exists(tmp):
+            os.remove(tmp)
+        raise
 
 
 class RunStatus:
@@ -257,7 +262,10 @@ def recorded(status: RunStatus) -> Iterator[RunStatus]:
             if status.terminated_by is None
             else Terminated(f"stopped by {status.terminated_by}")
         )
-        status.write("failed", error=f"{type(cause).__name__}: {cause}".splitlines()[0])
+        try:
+            status.write("failed", error=f"{type(cause).__name__}: {cause}".splitlines()[0])
+        except OSError:  # a full disk cannot take the status either: the error still says why
+            pass
         if cause is err:
             raise
         raise cause from err

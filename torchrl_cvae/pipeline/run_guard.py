@@ -2,7 +2,8 @@
 
 :class:`RunGuard` owns what keeps a long run safe to stop and to resume: ``status.json``
 (running, finished, failed), the SIGTERM handler (a stop waits for a checkpoint or a CSV row to be
-whole), the limits on non-finite env steps and policy updates, whole checkpoints, and the run's
+whole), the limits on non-finite env steps and policy updates, whole checkpoints and CSV rows
+(a full disk stops the run with one line that says what to free), and the run's
 log file, which takes TorchRL's log lines so that the console shows only the progress bar, where
 the results go, and errors.
 """
@@ -17,9 +18,10 @@ from typing import Any
 
 from omegaconf import DictConfig
 
-from torchrl_cvae.pipeline.run_dir import RunFiles, RunStatus, recorded
+from torchrl_cvae.pipeline.run_dir import RunError, RunFiles, RunStatus, recorded
+from torchrl_cvae.record import MetricsCSV
 from torchrl_cvae.trainers.protocols import PolicyUpdater
-from torchrl_cvae.utils import save_checkpoint
+from torchrl_cvae.utils import CheckpointWriteError, save_checkpoint
 
 #: The loggers whose records go to the run's ``run.log`` instead of the console.
 LIBRARY_LOGGERS = ("torchrl",)
@@ -86,10 +88,25 @@ class RunGuard:
             return
         with self.whole():
             gathered = state()
-            for path in paths:
-                save_checkpoint(path, gathered)
+            try:
+                for path in paths:
+                    save_checkpoint(path, gathered)
+            except CheckpointWriteError as err:  # one line that says what to free
+                raise RunError(err.strerror) from err
             if self.files.checkpoint in paths:
                 self.status.write("running", env_steps=env_steps)
+
+    def write_row(self, metrics_csv: MetricsCSV, row: dict[str, float]) -> None:
+        """Append an evaluation row whole (a SIGTERM waits for it; a full disk leaves the file
+        as it was and stops the run with what to free)."""
+        with self.whole():
+            try:
+                metrics_csv.write(row)
+            except OSError as err:
+                raise RunError(
+                    f"cannot write {metrics_csv.path} ({err.strerror or err}): free space on its "
+                    "disk and resume with resume=auto."
+                ) from err
 
 
 @contextmanager

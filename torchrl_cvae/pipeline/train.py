@@ -183,8 +183,7 @@ def run_loop(cfg: DictConfig, start: RunStart, guard: RunGuard) -> None:
                 )
             loop.wall_time = time.perf_counter() - start_wall
             row |= loop.pop_row(epoch=epoch, updater=updater, model_rb=model_rb) | timer.pop()
-            with guard.whole():  # the row and the count of rows together
-                metrics_csv.write(row)
+            guard.write_row(metrics_csv, row)  # the row and the count of rows together
             if wandb is not None:
                 wandb.log_metrics({k: v for k, v in row.items() if v == v}, step=env_steps)
             bar.set_postfix(

@@ -48,15 +48,21 @@ class MetricsCSV:
             self.rows = 0
 
     def write(self, metrics: Mapping[str, float]) -> None:
-        """Append ``metrics`` as a row; unknown names raise (they would be silently lost)."""
+        """Append ``metrics`` as a row; unknown names raise (they would be silently lost). A write
+        that fails (a full disk) leaves the file as it was before the call."""
         unknown = set(metrics) - set(self.columns)
         if unknown:
             raise KeyError(f"metrics {sorted(unknown)} are not columns of {self.path}.")
         row = [_format(metrics.get(column)) for column in self.columns]
-        with open(self.path, "a", newline="") as f:
-            csv.writer(f).writerow(row)
-            f.flush()
-            os.fsync(f.fileno())
+        size = os.path.getsize(self.path)
+        try:
+            with open(self.path, "a", newline="") as f:
+                csv.writer(f).writerow(row)
+                f.flush()
+                os.fsync(f.fileno())
+        except OSError:  # a full disk: cut the half-written row, the file stays whole
+            os.truncate(self.path, size)
+            raise
         self.rows += 1
 
     def truncate(self, rows: int) -> None:

@@ -1,6 +1,7 @@
 """Run utilities: atomic checkpoints, random-number state and mixed precision."""
 
 from torchrl_cvae.utils.checkpoint import (
+    CheckpointWriteError,
     CorruptCheckpointError,
     NonFiniteStateError,
     get_rng_state,
@@ -12,6 +13,7 @@ from torchrl_cvae.utils.precision import PRECISIONS, autocast, float32_outputs
 
 __all__ = [
     "PRECISIONS",
+    "CheckpointWriteError",
     "CorruptCheckpointError",
     "NonFiniteStateError",
     "autocast",

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import contextlib
+import errno
 import os
 import random
 from typing import Any
@@ -28,11 +30,17 @@ def _non_finite_paths(obj: Any, prefix: str = "") -> list[str]:
     return []
 
 
+class CheckpointWriteError(OSError):
+    """A checkpoint that could not be written (a full disk, say); the previous one is intact."""
+
+
 def save_checkpoint(path: str, state: dict[str, Any]) -> None:
     """Write ``state`` to ``path`` atomically: to ``path + '.tmp'``, then rename over ``path``.
 
-    A crash during the write leaves the previous checkpoint intact. A state holding any
-    non-finite floating-point tensor is never written (:class:`NonFiniteStateError`).
+    A crash during the write leaves the previous checkpoint intact; a write that fails (a full
+    disk: ``ENOSPC``) removes its temporary file and raises :class:`CheckpointWriteError`,
+    saying what to free. A state holding any non-finite floating-point tensor is never written
+    (:class:`NonFiniteStateError`).
 
     Examples:
         >>> import tempfile
@@ -46,11 +54,23 @@ def save_checkpoint(path: str, state: dict[str, Any]) -> None:
         raise NonFiniteStateError(f"refusing to checkpoint non-finite values at {bad[:5]}.")
     os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
     tmp = path + ".tmp"
-    with open(tmp, "wb") as f:
-        torch.save(state, f)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
+    try:
+        with open(tmp, "wb") as f:
+            torch.save(state, f)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except OSError as err:  # a full disk, a quota, a vanished mount: never half a file
+        with contextlib.suppress(OSError):
+            os.remove(tmp)
+        what = f"cannot write the checkpoint {path} ({err.strerror or err}); the previous one is intact."
+        if err.errno in (errno.ENOSPC, errno.EDQUOT):
+            what += (
+                f" The disk is full: free space under {os.path.dirname(os.path.abspath(path))} "
+                "(kept checkpoint_*.pt files, finished runs' checkpoint.pt, old sweeps), then "
+                "resume with resume=auto."
+            )
+        raise CheckpointWriteError(err.errno, what) from err
 
 
 def load_checkpoint(path: str) -> dict[str, Any]:
@@ -70,7 +90,9 @@ def load_checkpoint(path: str) -> dict[str, Any]:
             f"{str(err).strip().splitlines()[0] if str(err).strip() else 'no detail'})."
         ) from err
     if not isinstance(state, dict):
-        raise CorruptCheckpointError(f"{path} holds a {type(state).__name__}, not a checkpoint dict.")
+        raise CorruptCheckpointError(
+            f"{path} holds a {type(state).__name__}, not a checkpoint dict."
+        )
     return state
 
 
