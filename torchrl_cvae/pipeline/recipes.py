@@ -255,29 +255,34 @@ def build_mmd_adapter(cfg: DictConfig, model_env: LearnedModelEnv) -> MMDAdapter
 
 
 def _critic(cfg: DictConfig, env: EnvBase, device: torch.device):
+    # What both policy learners share: the sizes, the critic and the updater's settings.
+    p = cfg.policy
     obs_dim = env.observation_spec["observation"].shape[-1]
     action_spec = env.action_spec_unbatched.to(device)
-    qvalue = make_sac_qvalue(obs_dim, action_spec.shape[-1], num_cells=tuple(cfg.policy.num_cells))
-    return obs_dim, action_spec, qvalue.to(device)
-
-
-def build_sac(cfg: DictConfig, env: EnvBase, device: torch.device):
-    """SAC: twin Q, auto-entropy with the task's target, soft targets; explores by sampling."""
-    p = cfg.policy
-    obs_dim, action_spec, qvalue = _critic(cfg, env, device)
-    actor = make_sac_actor(obs_dim, action_spec, num_cells=tuple(p.num_cells)).to(device)
-    updater = SACUpdater(
-        actor,
-        qvalue,
+    qvalue = make_sac_qvalue(obs_dim, action_spec.shape[-1], num_cells=tuple(p.num_cells))
+    common = dict(
         action_spec=action_spec,
         gamma=p.gamma,
         tau=p.tau,
         compile=cfg.compile,
         actor_lr=p.lr,
         critic_lr=p.lr,
+    )
+    return obs_dim, action_spec, qvalue.to(device), common
+
+
+def build_sac(cfg: DictConfig, env: EnvBase, device: torch.device):
+    """SAC: twin Q, auto-entropy with the task's target, soft targets; explores by sampling."""
+    p = cfg.policy
+    obs_dim, action_spec, qvalue, common = _critic(cfg, env, device)
+    actor = make_sac_actor(obs_dim, action_spec, num_cells=tuple(p.num_cells)).to(device)
+    updater = SACUpdater(
+        actor,
+        qvalue,
         alpha_lr=p.lr,
         alpha_init=p.alpha_init,
         target_entropy=cfg.task.target_entropy,
+        **common,
     )
     return actor, actor, updater
 
@@ -285,18 +290,9 @@ def build_sac(cfg: DictConfig, env: EnvBase, device: torch.device):
 def build_ddpg(cfg: DictConfig, env: EnvBase, device: torch.device):
     """DDPG: deterministic actor, Gaussian exploration noise."""
     p = cfg.policy
-    obs_dim, action_spec, qvalue = _critic(cfg, env, device)
+    obs_dim, action_spec, qvalue, common = _critic(cfg, env, device)
     actor = make_ddpg_actor(obs_dim, action_spec, num_cells=tuple(p.num_cells)).to(device)
-    updater = DDPGUpdater(
-        actor,
-        qvalue,
-        action_spec=action_spec,
-        gamma=p.gamma,
-        tau=p.tau,
-        compile=cfg.compile,
-        actor_lr=p.lr,
-        critic_lr=p.lr,
-    )
+    updater = DDPGUpdater(actor, qvalue, **common)
     exploration = make_ddpg_exploration_policy(actor, action_spec, sigma=p.noise_sigma)
     return actor, exploration, updater
 
