@@ -287,7 +287,7 @@ def test_a_run_saved_before_a_key_was_added_resumes(tmp_path):
     run = tmp_path / "run"
     cvae_mbpo.train(cfg_of(run, "total_frames=100"))
     saved = OmegaConf.load(run / "config.yaml")
-    del saved["keep_checkpoints_at"], saved.model["compile"]  # a top-level and a nested key
+    del saved["keep_checkpoints_at"], saved["precision"], saved.model["compile"]  # top, nested
     OmegaConf.save(saved, run / "config.yaml")
     cvae_mbpo.train(cfg_of(run, "total_frames=200", "resume=true"))
     assert pd.read_csv(run / "metrics.csv")["env_steps"].tolist() == [100, 200]

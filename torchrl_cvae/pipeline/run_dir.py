@@ -34,7 +34,12 @@ RESUMABLE_KEYS = frozenset(
 )
 #: Keys (dotted paths) added to the config after runs were saved, with the value that means "as
 #: before": a saved run without the key resumes (and loads for figures) as if it had had it.
-ADDED_KEYS: dict[str, Any] = {"keep_checkpoints_at": [], "model.compile": False, "gate": None}
+ADDED_KEYS: dict[str, Any] = {
+    "keep_checkpoints_at": [],
+    "model.compile": False,
+    "gate": None,
+    "precision": "fp32",
+}
 
 
 class RunError(RuntimeError):
