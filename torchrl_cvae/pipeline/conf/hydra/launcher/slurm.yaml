@@ -5,6 +5,8 @@
 defaults:
   - submitit_slurm
 timeout_min: 240          # per run; a run cut off by it resumes with resume=auto
+max_num_timeout: 3        # a job at its time limit is requeued (submitit) this many times, and
+                          #   with resume=auto continues from its last checkpoint
 cpus_per_task: 1          # matches threads=1, which a multirun sets
 mem_gb: 8
 tasks_per_node: 1
