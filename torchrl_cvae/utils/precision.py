@@ -18,8 +18,8 @@ import contextlib
 import torch
 from torch import nn
 
-#: The values of the pipeline's ``precision``.
 PRECISIONS = ("fp32", "bf16")
+"""The values of the pipeline's ``precision``: float32 throughout, or bfloat16 matmuls."""
 
 
 def autocast(precision: str, device: torch.device | str) -> contextlib.AbstractContextManager:
