@@ -5,7 +5,8 @@
 Random real steps, then a collector acts in the real env with the planner; the world model is
 retrained on all real data (its start-state source) every ``--retrain-every`` real steps. After
 the budget, the planner plays ``--eval-episodes`` episodes in a fresh real env. The report holds
-the returns, seed, config, command and the planner's seconds per real step.
+the returns, seed, config, command and the planner's seconds per real step. The planner's
+defaults fit a CPU; PETS plans 25-30 steps ahead with 400-500 candidates and 5 iterations.
 """
 
 from __future__ import annotations
@@ -38,14 +39,14 @@ def parse_args(argv=None):
     for flag, default, note in [
         ("--seed", 0, ""),
         ("--real-steps", 1500, "the budget of real steps"),
-        ("--random-steps", 150, "random real steps first"),
+        ("--random-steps", 300, "random real steps first"),
         ("--retrain-every", 150, "real steps between retrains"),
         ("--episode-steps", 150, ""),
         ("--eval-episodes", 2, ""),
-        ("--horizon", 25, ""),
-        ("--candidates", 400, ""),
-        ("--top-k", 40, ""),
-        ("--iterations", 5, "planner optimisation steps"),
+        ("--horizon", 15, ""),
+        ("--candidates", 200, ""),
+        ("--top-k", 20, ""),
+        ("--iterations", 3, "planner optimisation steps"),
         ("--temperature", 0.1, "MPPI: exp(temperature x return) must stay finite"),
         ("--max-epochs", 50, "cap per model-training phase"),
     ]:
@@ -147,6 +148,7 @@ def main(argv=None):
         "train_episodes": episodes,
         "planning_calls": clock["calls"],
         "planning_seconds_per_step": clock["seconds"] / max(clock["calls"], 1),
+        "torch_threads": torch.get_num_threads(),
         "final_model_metrics": {k: float(v) for k, v in metrics.items()},
     }
     print(
