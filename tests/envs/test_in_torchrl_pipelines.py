@@ -173,3 +173,34 @@ def test_specs_from_the_real_env_keep_the_start_state_spec(kind):
     out = wrapped.reset(start, set_state=True)
     assert (out["observation"] == 0.5).all() and (out["step_count"] == 0).all()
     real.close()
+
+
+def _cvae_world_model():  # module-level: worker processes build their own copy
+    return make_world_model("cvae", start_states=torch.randn(50, OBS) * 0.3)
+
+
+def _ensemble_world_model():
+    return make_world_model("ensemble", start_states=torch.randn(50, OBS) * 0.3)
+
+
+@pytest.mark.slow  # starts worker processes
+@pytest.mark.parametrize("make", [_cvae_world_model, _ensemble_world_model])
+@pytest.mark.parametrize("sync", [True, False])
+def test_multi_process_collectors_drive_world_models(make, sync):
+    from torchrl.collectors import MultiAsyncCollector, MultiSyncCollector
+
+    cls = MultiSyncCollector if sync else MultiAsyncCollector
+    actor = TensorDictModule(
+        torch.nn.Linear(OBS, ACT), in_keys=["observation"], out_keys=["action"]
+    )
+    collector = cls(
+        [make, make],
+        actor,
+        frames_per_batch=20,
+        total_frames=40,
+        auto_register_policy_transforms=False,
+    )
+    batches = list(collector)
+    collector.shutdown()
+    assert len(batches) == 2 and all(b.numel() == 20 for b in batches)
+    assert all(b["next", "observation"].shape[-1] == OBS for b in batches)
