@@ -38,6 +38,7 @@ nav:
   - Home: index.md
   - Getting started: getting-started.md
   - The world model in your code: world-model.md
+  - The world models in your TorchRL pipeline: pipelines.md
   - Training: training.md
   - Sweeps: sweeps.md
   - Algorithms:
