@@ -51,9 +51,8 @@ def test_planning_mpc_reports_returns_and_planning_cost(model, planner, task, tm
     assert json.loads(out.read_text()) == json.loads(json.dumps(report))
     assert report["command"] == f"python examples/planning_mpc.py {args} --out {out}"
     config = report["config"]
-    assert (config["model"], config["planner"], config["task"], report["seed"]) == (
-        model, planner, task, 3,
-    )  # fmt: skip
+    assert [config["model"], config["planner"], config["task"]] == [model, planner, task]
+    assert report["seed"] == 3
     assert config["horizon"] == 3 and report["real_steps"] == 40
     assert len(report["eval_returns"]) == 1 and finite(report["eval_returns"])
     assert finite([e["return"] for e in report["train_episodes"]])
@@ -106,3 +105,21 @@ def test_transforms_wrap_the_world_model_as_a_real_env(model, norm, capsys):
     assert report["first_observation_raw"] == (norm == "new-key")
     assert report["first_observation_normalised"] == (norm == "invert")
     assert "episodes ended" in capsys.readouterr().out
+
+
+def test_planning_table_summarises_the_reports_per_task_and_model(tmp_path, capsys):
+    for seed, returns, cost in [(0, [10.0, 20.0], 0.2), (1, [30.0, 30.0], 0.4)]:
+        path = tmp_path / "reacher" / "cvae" / f"seed{seed}.json"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        report = {"seed": seed, "eval_returns": returns, "real_steps": 1500}
+        report["planning_seconds_per_step"] = cost
+        path.write_text(json.dumps(report))
+    text = run_example("planning_table", str(tmp_path))
+    header, rule, row = text.splitlines()
+    # each seed's return is the mean of its evaluation episodes
+    cells = (
+        "reacher | cvae | 2 | 1500 | 22.5 | 15.0 to 30.0 | 0: 15.0, 1: 30.0 | 0.300 (0.200-0.400)"
+    )
+    assert row == f"| {cells} |"
+    assert header.count("|") == rule.count("|") == row.count("|")
+    assert capsys.readouterr().out.strip() == text
