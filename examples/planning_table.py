@@ -5,8 +5,8 @@ planner's seconds per real step, from the JSON reports of ``examples/planning_mp
 
 Reads ``<runs>/<task>/<model>/seed<k>.json``. Each row is one task and world model: the mean
 over seeds of the evaluation return (each seed's mean over its evaluation episodes), the range
-over seeds, each seed's value, and the planner's seconds per real step (mean over seeds, and the
-range).
+over seeds, each seed's value, the planner's seconds per real step (mean over seeds, and the
+range), and for reference the mean return of the episodes that ended during the random steps.
 """
 
 from __future__ import annotations
@@ -35,18 +35,24 @@ def mean(values):
 def table(runs: Path) -> str:
     lines = [
         "| task | world model | seeds | real steps | return, mean | min-max | per seed "
-        "| planning s per real step (min-max) |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| planning s per real step (min-max) | random episodes, mean return |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for task, model, reports in rows(runs):
         returns = [mean(r["eval_returns"]) for r in reports.values()]
         cost = [r["planning_seconds_per_step"] for r in reports.values()]
         steps = sorted({r["real_steps"] for r in reports.values()})
         per_seed = ", ".join(f"{seed}: {ret:.1f}" for seed, ret in zip(reports, returns))
+        random = [
+            e["return"]
+            for r in reports.values()
+            for e in r["train_episodes"]
+            if e["real_steps"] <= r["config"]["random_steps"]
+        ]
         lines.append(
             f"| {task} | {model} | {len(reports)} | {'/'.join(map(str, steps))} "
             f"| {mean(returns):.1f} | {min(returns):.1f} to {max(returns):.1f} | {per_seed} "
-            f"| {mean(cost):.3f} ({min(cost):.3f}-{max(cost):.3f}) |"
+            f"| {mean(cost):.3f} ({min(cost):.3f}-{max(cost):.3f}) | {mean(random):.1f} |"
         )
     return "\n".join(lines)
 

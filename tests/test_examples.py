@@ -113,6 +113,11 @@ def test_planning_table_summarises_the_reports_per_task_and_model(tmp_path, caps
         path.parent.mkdir(parents=True, exist_ok=True)
         report = {"seed": seed, "eval_returns": returns, "real_steps": 1500}
         report["planning_seconds_per_step"] = cost
+        report["config"] = {"random_steps": 300}  # episodes that ended by then were random
+        report["train_episodes"] = [
+            {"real_steps": 300, "return": -seed},
+            {"real_steps": 450, "return": 9},
+        ]
         path.write_text(json.dumps(report))
     text = run_example("planning_table", str(tmp_path))
     header, rule, row = text.splitlines()
@@ -120,6 +125,7 @@ def test_planning_table_summarises_the_reports_per_task_and_model(tmp_path, caps
     cells = (
         "reacher | cvae | 2 | 1500 | 22.5 | 15.0 to 30.0 | 0: 15.0, 1: 30.0 | 0.300 (0.200-0.400)"
     )
+    cells += " | -0.5"  # the random episodes' mean: seed 0's 0 and seed 1's -1
     assert row == f"| {cells} |"
     assert header.count("|") == rule.count("|") == row.count("|")
     assert capsys.readouterr().out.strip() == text
