@@ -1,0 +1,244 @@
+hydra:
+  run:
+    dir: .
+  sweep:
+    dir: results/paper150_reacher/sweeps/reacher_esfix_rawtargets_mbpo_seed4
+    subdir: ${hydra.job.num}
+  launcher:
+    _target_: hydra_plugins.hydra_joblib_launcher.joblib_launcher.JoblibLauncher
+    n_jobs: 1
+    backend: null
+    prefer: processes
+    require: null
+    verbose: 0
+    timeout: null
+    pre_dispatch: 2*n_jobs
+    batch_size: auto
+    temp_folder: null
+    max_nbytes: null
+    mmap_mode: r
+  sweeper:
+    _target_: hydra._internal.core_plugins.basic_sweeper.BasicSweeper
+    max_batch_size: null
+    params: null
+  help:
+    app_name: ${hydra.job.name}
+    header: '${hydra.help.app_name} is powered by Hydra.
+
+      '
+    footer: 'Powered by Hydra (https://hydra.cc)
+
+      Use --hydra-help to view Hydra specific help
+
+      '
+    template: '${hydra.help.header}
+
+      == Configuration groups ==
+
+      Compose your configuration from those groups (group=option)
+
+
+      $APP_CONFIG_GROUPS
+
+
+      == Config ==
+
+      Override anything in the config (foo.bar=value)
+
+
+      $CONFIG
+
+
+      ${hydra.help.footer}
+
+      '
+  hydra_help:
+    template: 'Hydra (${hydra.runtime.version})
+
+      See https://hydra.cc for more info.
+
+
+      == Flags ==
+
+      $FLAGS_HELP
+
+
+      == Configuration groups ==
+
+      Compose your configuration from those groups (For example, append hydra/job_logging=disabled
+      to command line)
+
+
+      $HYDRA_CONFIG_GROUPS
+
+
+      Use ''--cfg hydra'' to Show the Hydra config.
+
+      '
+    hydra_help: ???
+  hydra_logging:
+    version: 1
+    root: null
+    disable_existing_loggers: false
+  job_logging:
+    version: 1
+    root: null
+    disable_existing_loggers: false
+  env: {}
+  mode: MULTIRUN
+  searchpath: []
+  callbacks:
+    sweep_status:
+      _target_: torchrl_cvae.pipeline.sweep_status.SweepStatusCallback
+  output_subdir: null
+  overrides:
+    hydra:
+    - hydra/launcher=local
+    - hydra.launcher.n_jobs=1
+    - hydra.sweep.dir=results/paper150_reacher/sweeps/reacher_esfix_rawtargets_mbpo_seed4
+    - hydra.mode=MULTIRUN
+    task:
+    - task=reacher
+    - algorithm=mbpo
+    - seed=4
+    - model.normalize_targets=false
+    - variant=esfix_rawtargets
+    - total_frames=6500
+    - keep_checkpoints_at=[5500,6000,6500]
+    - resume=auto
+    - run_dir=results/paper150_reacher/runs/${algorithm.name}_esfix_rawtargets/seed${seed}
+  job:
+    name: train
+    chdir: false
+    override_dirname: algorithm=mbpo,keep_checkpoints_at=[5500,6000,6500],model.normalize_targets=false,resume=auto,run_dir=results/paper150_reacher/runs/${algorithm.name}_esfix_rawtargets/seed${seed},seed=4,task=reacher,total_frames=6500,variant=esfix_rawtargets
+    id: ???
+    num: ???
+    config_name: cvae_mbpo
+    env_set: {}
+    env_copy: []
+    config:
+      override_dirname:
+        kv_sep: '='
+        item_sep: ','
+        exclude_keys: []
+  runtime:
+    version: 1.3.8
+    version_base: '1.3'
+    cwd: /tmp/esinv/wt
+    config_sources:
+    - path: hydra.conf
+      schema: pkg
+      provider: hydra
+    - path: torchrl_cvae.pipeline.conf
+      schema: pkg
+      provider: main
+    - path: ''
+      schema: structured
+      provider: schema
+    output_dir: ???
+    choices:
+      preset: paper
+      logger: csv
+      algorithm: mbpo
+      gate: null
+      rollout: default
+      policy: sac
+      adaptation: null
+      model: ensemble
+      task: reacher
+      preset_rollout: paper_default
+      preset_adaptation: paper_None
+      preset_model: paper_ensemble
+      overrides: mbpo_reacher
+      hydra/env: default
+      hydra/callbacks: null
+      hydra/job_logging: none
+      hydra/hydra_logging: none
+      hydra/hydra_help: default
+      hydra/help: default
+      hydra/sweeper: basic
+      hydra/launcher: local
+      hydra/output: default
+  verbose: false
+seed: 4
+device: cpu
+total_frames: 6500
+frames_per_batch: 10
+num_collectors: 1
+eval_every: 250
+eval_episodes: 5
+checkpoint_every_epochs: 4
+keep_checkpoints_at:
+- 5500
+- 6000
+- 6500
+resume: auto
+run_dir: results/paper150_reacher/runs/${algorithm.name}_esfix_rawtargets/seed${seed}
+variant: esfix_rawtargets
+max_consecutive_nonfinite: 100
+max_nonfinite_env_steps: 100
+progress: true
+compile: true
+precision: fp32
+threads: null
+task:
+  name: reacher
+  max_episode_steps: 150
+  target_entropy: -2.0
+  utd_ratio: 20
+  model_free_utd_ratio: 1
+  init_random_frames: 5000
+  epoch_length: 1000
+  model_train_freq: 250
+  rollout_schedule:
+  - 1
+  - 15
+  - 1
+  - 1
+model:
+  name: ensemble
+  num_members: 7
+  num_elites: 5
+  num_cells:
+  - 200
+  - 200
+  - 200
+  - 200
+  weight_decays:
+  - 2.5e-05
+  - 5.0e-05
+  - 7.5e-05
+  - 7.5e-05
+  - 0.0001
+  normalize_targets: false
+  rollout_mode: sampled
+  lr: 0.001
+  batch_size: 256
+  holdout_ratio: 0.2
+  max_holdout: 5000
+  max_epochs: 100
+  patience: 5
+  min_improvement: 0.01
+  bound_coeff: 0.01
+  compile: false
+  bootstrap: true
+policy:
+  name: sac
+  num_cells:
+  - 256
+  - 256
+  lr: 0.0003
+  gamma: 0.99
+  tau: 0.005
+  batch_size: 256
+  alpha_init: 1.0
+rollout:
+  batch_size: 100000
+  retain_epochs: 1
+  real_ratio: 0.05
+algorithm:
+  name: mbpo
+logger:
+  backend: csv
+  project: torchrl_cvae
+  mode: offline
