@@ -235,3 +235,57 @@ def test_sigterm_stops_the_run_as_failed_and_resume_auto_continues_it(tmp_path):
     assert status(run)["env_steps"] < 500  # stopped soon after its first checkpoint (at 100)
     cvae_mbpo.train(cfg_of(run, "total_frames=500", "resume=auto"))  # a shorter run's end
     assert status(run)["state"] == "finished" and status(run)["env_steps"] == 500
+
+
+def _rows_without_times(csv_path):
+    import csv
+
+    with open(csv_path) as f:
+        rows = list(csv.DictReader(f))
+    return [{k: v for k, v in r.items() if not k.startswith("time/") and k != "wall_time"} for r in rows]
+
+
+@pytest.mark.slow
+def test_a_preempted_submitit_job_requeues_and_its_csv_equals_an_uninterrupted_run(tmp_path):
+    # submitit sends SIGUSR2 to a job that is preempted or near its time limit (timeout_min minus
+    # signal_delay_s); its handler requeues the job (max_num_timeout bounds the timeouts: 3 for
+    # submitit's local executor, conf/hydra/launcher/slurm.yaml for SLURM), and the
+    # requeued job runs the same overrides again: resume=auto continues from the last checkpoint.
+    # The signal is sent here once the run has checkpointed, so the test does not race a clock.
+    import signal
+    import time
+
+    longer = ("preset=smoke", "algorithm=sac", "total_frames=3000", "threads=1", "seed=0")
+    command = [
+        sys.executable, str(ROOT / "sota_scripts" / "cvae_mbpo.py"), "-m",
+        "hydra/launcher=submitit_local", *longer,
+        f"run_dir={tmp_path}/runs/" + "seed${seed}",
+        f"hydra.sweep.dir={tmp_path}/sweep", "resume=auto",
+    ]  # fmt: skip
+    run = tmp_path / "runs" / "seed0"
+    log = open(tmp_path / "sweep.log", "w+")  # a file, not a pipe that could fill and block
+    sweep = subprocess.Popen(command, cwd=ROOT, stdout=log, stderr=subprocess.STDOUT)
+    signalled = None
+    while sweep.poll() is None and signalled is None:
+        try:
+            now = status(run)
+        except (FileNotFoundError, json.JSONDecodeError):  # not yet written, or mid-replace
+            now = {}
+        if now.get("state") == "running" and now.get("env_steps", 0) >= 300:
+            os.kill(now["pid"], signal.SIGUSR2)
+            signalled = now["env_steps"]
+        time.sleep(0.05)
+    sweep.wait(timeout=600)
+    log.close()
+    output = (tmp_path / "sweep.log").read_text()[-3000:]
+    assert signalled is not None, f"finished before it could be preempted: {output}"
+    assert sweep.returncode == 0, output
+    assert status(run)["state"] == "finished" and status(run)["env_steps"] == 3000
+    starts = [json.loads(line) for line in (run / "provenance.jsonl").read_text().splitlines()]
+    assert [s["resumed"] for s in starts] == [False, True]  # requeued once, resumed
+    uninterrupted = tmp_path / "uninterrupted"
+    cfg = validate(compose_run_config(*longer, f"run_dir={uninterrupted}", "progress=false"))
+    cvae_mbpo.train(cfg)
+    assert _rows_without_times(run / "metrics.csv") == _rows_without_times(
+        uninterrupted / "metrics.csv"
+    )
