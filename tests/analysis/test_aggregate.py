@@ -11,7 +11,7 @@ from tests._helpers import run_script
 
 ROOT = Path(__file__).resolve().parents[2]
 
-from torchrl_cvae.analysis import aggregate
+from torchrl_cvae.analysis import aggregate, curve_figures
 
 # returns[task][algorithm][seed] at env steps 100, 200, 300
 RETURNS = {
@@ -190,8 +190,8 @@ def test_costs_up_to_the_last_step_all_seeds_reached(tmp_path):
 
 def test_curves_can_start_past_a_random_phase(sweep, tmp_path, monkeypatch):
     figures = []
-    monkeypatch.setattr(aggregate, "save_figure", lambda fig, path, dpi: figures.append(fig) or [])
-    aggregate.plot_curves(aggregate.load_runs([str(sweep)]), str(tmp_path), from_step=200)
+    monkeypatch.setattr(curve_figures, "save_figure", lambda fig, path, dpi: figures.append(fig) or [])
+    curve_figures.plot_curves(aggregate.load_runs([str(sweep)]), str(tmp_path), from_step=200)
     lines = [
         line for fig in figures for line in fig.axes[0].lines if line.get_label() != "sac final"
     ]
@@ -203,8 +203,8 @@ def test_curve_labels_count_each_algorithms_seeds(tmp_path, monkeypatch):
     for seed in (0, 1):
         write_run(tmp_path, "reacher", "mbpo", seed, [-60, -30])
     figures = []
-    monkeypatch.setattr(aggregate, "save_figure", lambda fig, path, dpi: figures.append(fig) or [])
-    aggregate.plot_curves(aggregate.load_runs([str(tmp_path)]), str(tmp_path))
+    monkeypatch.setattr(curve_figures, "save_figure", lambda fig, path, dpi: figures.append(fig) or [])
+    curve_figures.plot_curves(aggregate.load_runs([str(tmp_path)]), str(tmp_path))
     labels = [line.get_label() for line in figures[0].axes[0].lines]
     assert labels == ["cvae_mbpo (1 seed)", "mbpo (2 seeds)"]
 

@@ -24,8 +24,10 @@ Reads every run folder under the given paths (``config.yaml`` for task, algorith
 * ``provenance.csv``: per run, how many times it was started or resumed, the commits it ran on
   (``+dirty`` where the code differed) and the torch and torchrl versions of its last start,
   from its ``provenance.jsonl`` ("not recorded" for runs older than that file).
-* ``curves_<task>.png`` and ``.pdf``: mean return against env steps with the min-max band over
-  seeds, one line per algorithm, SAC's final return (mean over seeds) as a dashed line.
+* ``curves_<task>.png``, ``.pdf`` and ``.csv``: the paper's panel (mean return against env steps
+  with the min-max band over seeds, one line per algorithm, SAC's final return, mean over seeds,
+  dashed) beside the IQM over seeds with its 95 % bootstrap interval
+  (:func:`~torchrl_cvae.analysis.curve_figures.plot_curves`).
 * ``summary.md``: the tables and the command.
 """
 
@@ -39,7 +41,8 @@ import sys
 
 import numpy as np
 import pandas as pd
-from torchrl_cvae.analysis.figure_files import command_of, save_figure, seeds_label
+from torchrl_cvae.analysis.curve_figures import plot_curves
+from torchrl_cvae.analysis.figure_files import command_of
 from omegaconf import OmegaConf
 from torchrl_cvae.pipeline.provenance import read_provenance
 
@@ -295,45 +298,6 @@ def iqm_table(
             for a in scores
         ]
     return pd.DataFrame(rows)
-
-
-def plot_curves(
-    runs: pd.DataFrame,
-    out_dir: str,
-    baseline: str | None = "sac",
-    value: str = "return",
-    ylabel: str = "evaluation return",
-    prefix: str = "curves",
-    from_step: int = 0,
-) -> list[str]:
-    """One figure per task in the paper's style (``value`` against env steps: mean over seeds,
-    min-max band, ``baseline``'s final mean dashed), from env step ``from_step`` on (past a long
-    random phase, say); returns the files written."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    written = []
-    for task, of_task in runs.groupby("task"):
-        fig, ax = plt.subplots(figsize=(5.0, 3.6))
-        shown = of_task[of_task.env_steps >= from_step].dropna(subset=[value])
-        for algorithm, pair in shown.groupby("algorithm"):
-            curve = pair.groupby("env_steps")[value].agg(["mean", "min", "max", "count"])
-            seeds = seeds_label(int(curve["count"].max()))
-            (line,) = ax.plot(curve.index, curve["mean"], label=f"{algorithm} ({seeds})")
-            ax.fill_between(
-                curve.index, curve["min"], curve["max"], alpha=0.2, color=line.get_color()
-            )
-        if baseline in set(of_task.algorithm):
-            sac = of_task[of_task.algorithm == baseline]
-            final = sac[sac.env_steps == sac.groupby("seed").env_steps.transform("max")][value]
-            ax.axhline(final.mean(), ls="--", color="k", lw=1, label=f"{baseline} final")
-        ax.set(xlabel="env steps", ylabel=ylabel, title=task)
-        ax.legend(fontsize=7)
-        fig.tight_layout()
-        written += save_figure(fig, os.path.join(out_dir, f"{prefix}_{task}"), dpi=150)
-    return written
 
 
 def markdown(table: pd.DataFrame) -> str:

@@ -18,7 +18,8 @@ import argparse
 import os
 
 import pandas as pd
-from torchrl_cvae.analysis.aggregate import load_runs, plot_curves
+from torchrl_cvae.analysis.aggregate import load_runs
+from torchrl_cvae.analysis.curve_figures import plot_curves
 from torchrl_cvae.analysis.figure_files import write_summary
 
 COLUMN = "model/distill_holdout_prior_kl"

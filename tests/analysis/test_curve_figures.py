@@ -1,0 +1,69 @@
+"""Curve figures: the paper's panel and the IQM over seeds with its bootstrap interval."""
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from torchrl_cvae.analysis import curve_figures
+from torchrl_cvae.analysis.curve_figures import curve_table, iqm_with_interval
+
+
+def test_iqm_is_the_mean_of_the_middle_half():
+    # 8 seeds: the 2 lowest and 2 highest are trimmed, the IQM is the mean of 3, 4, 5, 6
+    values = np.array([100.0, 6.0, 3.0, -50.0, 5.0, 4.0, 1.0, 8.0])
+    iqm, low, high = iqm_with_interval(values, reps=500)
+    assert iqm == pytest.approx((3 + 4 + 5 + 6) / 4)
+    assert low <= iqm <= high
+
+
+def test_the_interval_is_seeded_narrows_with_agreement_and_is_a_point_for_equal_seeds():
+    spread = np.array([0.0, 10.0, 20.0, 30.0, 40.0])
+    assert iqm_with_interval(spread, seed=3) == iqm_with_interval(spread, seed=3)
+    _, low, high = iqm_with_interval(spread)
+    _, low_close, high_close = iqm_with_interval(spread / 10)
+    assert high_close - low_close == pytest.approx((high - low) / 10)
+    assert iqm_with_interval(np.full(4, 7.0)) == (7.0, 7.0, 7.0)
+
+
+def test_bad_input_is_refused():
+    with pytest.raises(ValueError, match="one value per seed"):
+        iqm_with_interval(np.zeros((2, 2)))
+    with pytest.raises(ValueError, match="one value per seed"):
+        iqm_with_interval(np.array([]))
+
+
+def runs_frame():
+    rows = []
+    for seed, offset in enumerate([0.0, 1.0, 2.0, 30.0]):
+        for step in (100, 200):
+            rows.append(dict(task="t", algorithm="cvae_mbpo", seed=seed, env_steps=step,
+                             **{"return": step / 100 + offset}))  # fmt: skip
+    for seed in range(2):
+        rows.append(dict(task="t", algorithm="sac", seed=seed, env_steps=200, **{"return": 5.0}))
+    return pd.DataFrame(rows)
+
+
+def test_curve_table_rows_per_algorithm_and_step():
+    table = curve_table(runs_frame(), "return", reps=200).set_index(["algorithm", "env_steps"])
+    row = table.loc[("cvae_mbpo", 200)]
+    assert (row.seeds, row["min"], row["max"]) == (4, 2.0, 32.0)
+    assert row["mean"] == pytest.approx((2 + 3 + 4 + 32) / 4)
+    assert row.iqm == pytest.approx((3 + 4) / 2)  # 4 seeds: the middle two
+    assert table.loc[("sac", 200)].seeds == 2
+
+
+def test_the_figure_has_both_panels_the_baseline_line_and_its_numbers(tmp_path, monkeypatch):
+    figures = []
+    monkeypatch.setattr(curve_figures, "save_figure", lambda fig, path, dpi: figures.append(fig) or [])
+    written = curve_figures.plot_curves(runs_frame(), str(tmp_path), reps=200)
+    assert written == [str(tmp_path / "curves_t.csv")]
+    left, right = figures[0].axes
+    for axis in (left, right):
+        labels = [line.get_label() for line in axis.lines]
+        assert labels == ["cvae_mbpo (4 seeds)", "sac (2 seeds)", "sac final"]
+        assert axis.lines[-1].get_ydata()[0] == 5.0 and axis.lines[-1].get_linestyle() == "--"
+    assert list(right.lines[0].get_ydata()) == pytest.approx([(2 + 3) / 2, (3 + 4) / 2])
+    saved = pd.read_csv(tmp_path / "curves_t.csv")
+    assert list(saved.columns) == [
+        "algorithm", "env_steps", "seeds", "mean", "min", "max", "iqm", "iqm_low", "iqm_high",
+    ]  # fmt: skip

@@ -1,0 +1,122 @@
+"""Learning-curve figures in the paper's style, with the IQM over seeds and its bootstrap interval.
+
+The paper's curve figures (Figs. 9-11) show, per algorithm, the mean return over seeds against env
+steps with the min-max band and SAC's converged return as a dashed line. Each figure here has that
+panel on the left and, on the right, the interquartile mean (IQM) over seeds at each env step
+with its 95 % percentile-bootstrap interval over seeds (Agarwal et al. 2021, "Deep Reinforcement
+Learning at the Edge of the Statistical Precipice", arXiv:2108.13264): with 3-10 seeds the mean
+and its min-max band are at the mercy of one seed, the IQM less so. The numbers behind both
+panels are written beside the figure as ``<prefix>_<task>.csv``.
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import pandas as pd
+from scipy.stats import trim_mean
+
+from torchrl_cvae.analysis.figure_files import save_figure, seeds_label
+
+__all__ = ["curve_table", "iqm_with_interval", "plot_curves"]
+
+
+def iqm_with_interval(
+    values: np.ndarray, reps: int = 2000, seed: int = 0, level: float = 0.95
+) -> tuple[float, float, float]:
+    """IQM of ``values`` (one per seed) and its percentile-bootstrap interval over seeds.
+
+    The IQM is the mean of the middle 50 % (``scipy.stats.trim_mean(values, 0.25)``, as rliable's
+    ``aggregate_iqm``); the interval resamples the seeds with replacement ``reps`` times from a
+    ``numpy`` generator seeded with ``seed``, so the same values give the same interval.
+
+    Examples:
+        >>> iqm, low, high = iqm_with_interval(np.array([1.0, 2.0, 3.0, 4.0]))
+        >>> iqm, low <= iqm <= high
+        (2.5, True)
+    """
+    values = np.asarray(values, dtype=float)
+    if values.ndim != 1 or len(values) == 0:
+        raise ValueError(f"need a 1-d array of one value per seed, got shape {values.shape}")
+    point = float(trim_mean(values, 0.25))
+    picks = np.random.default_rng(seed).integers(0, len(values), size=(reps, len(values)))
+    boots = trim_mean(values[picks], 0.25, axis=1)
+    tail = (1 - level) / 2 * 100
+    low, high = np.percentile(boots, [tail, 100 - tail])
+    return point, float(low), float(high)
+
+
+def curve_table(of_task: pd.DataFrame, value: str, reps: int = 2000) -> pd.DataFrame:
+    """Per algorithm and env step: seeds, mean, min, max, IQM and its 95 % interval of ``value``.
+
+    ``of_task`` has one row per run and evaluation (columns ``algorithm``, ``seed``,
+    ``env_steps``, ``value``), as :func:`~torchrl_cvae.analysis.aggregate.load_runs` gives.
+    """
+    rows = []
+    for (algorithm, step), group in of_task.groupby(["algorithm", "env_steps"]):
+        values = group[value].to_numpy(dtype=float)
+        iqm, low, high = iqm_with_interval(values, reps=reps)
+        rows.append(
+            dict(
+                algorithm=algorithm,
+                env_steps=int(step),
+                seeds=len(values),
+                mean=float(values.mean()),
+                min=float(values.min()),
+                max=float(values.max()),
+                iqm=iqm,
+                iqm_low=low,
+                iqm_high=high,
+            )
+        )
+    return pd.DataFrame(rows)
+
+
+def plot_curves(
+    runs: pd.DataFrame,
+    out_dir: str,
+    baseline: str | None = "sac",
+    value: str = "return",
+    ylabel: str = "evaluation return",
+    prefix: str = "curves",
+    from_step: int = 0,
+    reps: int = 2000,
+) -> list[str]:
+    """One figure per task (``value`` against env steps, from ``from_step`` on, past a long random
+    phase say): left, the paper's panel (mean over seeds, min-max band, ``baseline``'s final mean
+    dashed); right, the IQM over seeds with its 95 % bootstrap interval. Writes
+    ``<prefix>_<task>.png``, ``.pdf`` and ``.csv`` (:func:`curve_table`); returns the files."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    written = []
+    for task, of_task in runs.groupby("task"):
+        shown = of_task[of_task.env_steps >= from_step].dropna(subset=[value])
+        table = curve_table(shown, value, reps=reps)
+        fig, (ax, ax_iqm) = plt.subplots(1, 2, figsize=(9.0, 3.6), sharey=True)
+        for algorithm, curve in table.groupby("algorithm"):
+            label = f"{algorithm} ({seeds_label(int(curve.seeds.max()))})"
+            (line,) = ax.plot(curve.env_steps, curve["mean"], label=label)
+            color = line.get_color()
+            ax.fill_between(curve.env_steps, curve["min"], curve["max"], alpha=0.2, color=color)
+            ax_iqm.plot(curve.env_steps, curve.iqm, color=color, label=label)
+            ax_iqm.fill_between(
+                curve.env_steps, curve.iqm_low, curve.iqm_high, alpha=0.2, color=color
+            )
+        if baseline in set(of_task.algorithm):
+            base = of_task[of_task.algorithm == baseline]
+            final = base[base.env_steps == base.groupby("seed").env_steps.transform("max")][value]
+            for axis in (ax, ax_iqm):
+                axis.axhline(final.mean(), ls="--", color="k", lw=1, label=f"{baseline} final")
+        ax.set(xlabel="env steps", ylabel=ylabel, title=f"{task}: mean, min-max")
+        ax_iqm.set(xlabel="env steps", title="IQM, 95 % bootstrap interval")
+        ax.legend(fontsize=7)
+        fig.tight_layout()
+        path = os.path.join(out_dir, f"{prefix}_{task}")
+        written += save_figure(fig, path, dpi=150)
+        table.to_csv(f"{path}.csv", index=False)
+        written.append(f"{path}.csv")
+    return written
