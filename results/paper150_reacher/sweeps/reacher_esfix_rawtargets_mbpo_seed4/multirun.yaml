@@ -124,7 +124,7 @@ hydra:
   runtime:
     version: 1.3.8
     version_base: '1.3'
-    cwd: /tmp/esinv/wt
+    cwd: .
     config_sources:
     - path: hydra.conf
       schema: pkg
