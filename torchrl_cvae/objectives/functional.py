@@ -1,6 +1,7 @@
 """Pure loss math of the paper: Gaussian KL and NLL (eqs. 7-9) and multi-bandwidth RBF MMD² (eq. 10).
 
-No modules, no tensordicts: tensors in, tensors out. Every function documents its shapes and the
+Also SAC's losses with any leading batch dims (seeds stacked in one update). No modules, no
+tensordicts: tensors in, tensors out. Every function documents its shapes and the
 reduction it performs.
 """
 
@@ -131,3 +132,95 @@ def mmd_rbf(
     else:
         term_xx, term_yy = k_xx.mean(pair), k_yy.mean(pair)
     return term_xx + term_yy - 2.0 * k_xy.mean(pair)
+
+
+# SAC v2 (Haarnoja et al. 2018, "Soft Actor-Critic Algorithms and Applications",
+# arXiv:1812.05905), as torchrl's SACLoss computes it (num_qvalue_nets critics, TD(0), a learned
+# temperature), for any leading batch dims ``[...]`` (a seed dim, say): each function reduces
+# over the sample dim B only, so the losses of different leading indices never mix.
+
+
+def sac_td0_target(
+    reward: torch.Tensor,
+    terminated: torch.Tensor,
+    next_q: torch.Tensor,
+    next_log_prob: torch.Tensor,
+    alpha: torch.Tensor,
+    gamma: float | torch.Tensor,
+) -> torch.Tensor:
+    """The soft TD(0) target ``r + γ (1 − terminated) min_n (Q'_n(s', a') − α log π(a'|s'))``.
+
+    ``reward`` and ``terminated`` (bool) ``[..., B]``, the target critics ``next_q``
+    ``[..., N, B]`` at the next state and its freshly sampled action, whose log-probability is
+    ``next_log_prob [..., B]``; ``alpha [...]``. Output ``[..., B]``. Only ``terminated`` stops the
+    bootstrap (a time-out still bootstraps). Call it without gradients, as the target is fixed.
+
+    Examples:
+        >>> r, term = torch.tensor([[1.0, 1.0]]), torch.tensor([[False, True]])
+        >>> next_q = torch.tensor([[[2.0, 2.0], [3.0, 3.0]]])  # [1 seed, N=2, B=2]
+        >>> sac_td0_target(r, term, next_q, torch.zeros(1, 2), torch.ones(1), 0.5)
+        tensor([[2., 1.]])
+    """
+    soft_value = next_q - (alpha[..., None, None] * next_log_prob.unsqueeze(-2))
+    next_value = soft_value.amin(-2)
+    return reward + gamma * (~terminated).int() * next_value
+
+
+def sac_critic_loss(
+    q: torch.Tensor, target: torch.Tensor, loss_function: str = "l2"
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """The critics' regression loss ``mean_B Σ_n d(Q_n(s, a), target)`` and the TD error.
+
+    ``q [..., N, B]``, ``target [..., B]``; ``d`` is ``"l2"`` (squared error), ``"l1"`` or
+    ``"smooth_l1"``. Returns the loss ``[...]`` and ``max_n |Q_n − target|`` ``[..., B]``
+    (SACLoss' priority), detached.
+
+    Examples:
+        >>> loss, td = sac_critic_loss(torch.tensor([[[1.0], [3.0]]]), torch.tensor([[2.0]]))
+        >>> loss, td
+        (tensor([2.]), tensor([[1.]]))
+    """
+    target = target.unsqueeze(-2).expand_as(q)
+    if loss_function == "l2":
+        distance = torch.nn.functional.mse_loss(q, target, reduction="none")
+    elif loss_function == "l1":
+        distance = torch.nn.functional.l1_loss(q, target, reduction="none")
+    elif loss_function == "smooth_l1":
+        distance = torch.nn.functional.smooth_l1_loss(q, target, reduction="none")
+    else:
+        raise ValueError(f"loss_function must be 'l2', 'l1' or 'smooth_l1', got {loss_function!r}.")
+    td_error = (q - target).abs().detach().amax(-2)
+    return distance.sum(-2).mean(-1), td_error
+
+
+def sac_actor_loss(
+    q_pi: torch.Tensor, log_prob: torch.Tensor, alpha: torch.Tensor
+) -> torch.Tensor:
+    """The policy loss ``mean_B (α log π(ã|s) − min_n Q_n(s, ã))`` for reparameterised ``ã``.
+
+    ``q_pi [..., N, B]`` (critics with detached weights, so this loss trains the actor only),
+    ``log_prob [..., B]``, ``alpha [...]`` (detached). Output ``[...]``.
+
+    Examples:
+        >>> sac_actor_loss(torch.tensor([[[1.0], [2.0]]]), torch.tensor([[0.5]]), torch.ones(1))
+        tensor([-0.5000])
+    """
+    return (alpha.unsqueeze(-1) * log_prob - q_pi.amin(-2)).mean(-1)
+
+
+def sac_alpha_loss(
+    log_alpha: torch.Tensor, log_prob: torch.Tensor, target_entropy: float | torch.Tensor
+) -> torch.Tensor:
+    """The temperature loss ``mean_B −log α · (log π(ã|s) + H̄)``; ``log_prob [..., B]`` detached.
+
+    ``log_alpha [...]``, ``target_entropy`` a number or ``[...]``. Output ``[...]``: its gradient
+    raises α while the policy's entropy is below the target ``H̄``.
+
+    Examples:
+        >>> sac_alpha_loss(torch.ones(1), torch.tensor([[1.0, 2.0]]), -2.0)  # entropy -1.5 > -2
+        tensor([0.5000])
+    """
+    target_entropy = torch.as_tensor(target_entropy, dtype=log_prob.dtype, device=log_prob.device)
+    if target_entropy.ndim:
+        target_entropy = target_entropy.unsqueeze(-1)
+    return (-log_alpha.unsqueeze(-1) * (log_prob + target_entropy)).mean(-1)

@@ -14,6 +14,7 @@ from torchrl_cvae.trainers.ensemble_model_trainer import EnsembleModelTrainer
 from torchrl_cvae.trainers.guarded_update import GuardedUpdater
 from torchrl_cvae.trainers.mmd_adapter import MMDAdapter
 from torchrl_cvae.trainers.sac_updater import SACUpdater
+from torchrl_cvae.trainers.stacked_sac_updater import StackedSACUpdater
 from torchrl_cvae.trainers.total_loss import TotalLoss
 
 __all__ = [
@@ -25,6 +26,7 @@ __all__ = [
     "GuardedUpdater",
     "MMDAdapter",
     "SACUpdater",
+    "StackedSACUpdater",
     "TotalLoss",
     "fit_with_early_stopping",
     "holdout_score",
