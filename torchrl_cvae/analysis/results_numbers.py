@@ -4,8 +4,9 @@
     python -m torchrl_cvae.analysis.results_numbers --list        # what is declared, and how
 
 The results pages (``docs/results/*.md``, the calibration and gating sections of
-``docs/beyond-the-paper.md``, the verdict table of ``README.md``) quote numbers that come from the
-runs' ``metrics.csv`` files and from the aggregate and figure files beside them. This module holds,
+``docs/beyond-the-paper.md``, the results tables of ``docs/algorithms/*.md``, the verdict table of
+``README.md``) quote numbers that come from the runs' ``metrics.csv`` files and from the
+aggregate, figure, calibration and benchmark files beside them. This module holds,
 for those numbers, a declarative table (:data:`DECLARED`, built by :func:`declarations`):
 
 * :class:`Table`: a markdown table of a page, found by its header row; a function of the files
@@ -22,13 +23,18 @@ only U+2212 and ``-`` count as the same minus sign. The functions read the raw f
 ``metrics.csv`` through :func:`torchrl_cvae.analysis.aggregate.load_runs`, and the JSON and CSV
 files that the figure and calibration scripts wrote); they never take a value from a page.
 
-Coverage: in the regions of :data:`SCOPES` (per page and section: its tables, its **Verdict.**
+Coverage: in the regions of the scopes (per page and section: its tables, its **Verdict.**
 paragraph, its bullet items) every number must lie in a declared :class:`Table`, :class:`Quote`
 or :class:`Unchecked`, so a new number cannot be added unchecked. Out of scope by design: a
 table's header row and first column (labels, env steps of the columns), numbers inside inline
 code and link targets, figure, equation and section numbers (``Fig. 9``, ``eq. 10``, ``§2``),
-seed identifiers (``seed 4``, ``seeds 0–4``), ``1σ``/``2σ``, and the pages' plain paragraphs
-and code blocks outside the regions (budgets, commands, protocol).
+seed identifiers (``seed 4``, ``seeds 0–4``), ``1σ``/``2σ``, the pages' plain paragraphs and
+code blocks outside the regions (budgets, sizes, commands), the protocol bullets and the claim (b)
+paragraph of ``docs/results/index.md`` (budgets and seed counts of runs, some not finished), the
+"Decision rule for the 10-seed runs" sections (the rule's parameters, stated before the runs), the
+gate-cost benchmark section of ``docs/beyond-the-paper.md``, and the experiment records
+``results/*/README.md`` (their own run tables and histories). A quote that is in a plain
+paragraph is checked all the same; it is only the coverage that stops at the regions.
 
 The bootstrap intervals of the IQM are read from the aggregate's ``iqm.csv`` (rerunning 20,000
 bootstrap draws per table is not a fast check, and the committed files were made before the
@@ -534,9 +540,9 @@ def f3(x: float) -> str:
 def sig(x: float, digits: int) -> str:
     """``digits`` significant digits, written out (``0.00002``, ``30``), not in e-notation."""
     text = np.format_float_positional(
-        float(x), precision=digits, unique=False, fractional=False, trim="-"
+        float(x), precision=digits, unique=False, fractional=False, trim="k"
     )
-    return _signed(text)
+    return _signed(text.rstrip("."))
 
 
 def steps(x: float) -> str:

@@ -784,7 +784,7 @@ def _verdicts(f: Files, with_page: bool) -> dict[str, list[object]]:
         "(c)": [""],
         "(d)": [""],
         "(e)": [f"{a} of {n} {b} of {m} {_radius_cm(f)} cm p {f2(_fisher(f))}"],
-        "One": [GIVEN],
+        "One": [" ".join([*_training_range(f), *_rollout_range(f)])],
     }
     return {k: v + ([""] if with_page else []) for k, v in rows.items()}
 
@@ -801,9 +801,7 @@ def _verdict_table(page: str, header: str, with_page: bool) -> Table:
         page,
         header,
         rows,
-        "claims (a) and (e) as on their pages",
-        why="efficiency (0.23–0.33×, 0.74–0.91×): benchmarks/results/world_model_efficiency*.json, "
-        "on docs/results/efficiency.md, not declared",
+        "claims (a) and (e) and the efficiency verdict, as on their pages",
     )
 
 
@@ -1260,6 +1258,272 @@ def _gating() -> list:
     ]
 
 
+def _more_calibration_quotes() -> list:
+    ens = ("disagreement", "gjs")
+
+    def auroc(f, task, model, signal, ks=slice(None)):
+        return _scores(f, task)[(model, signal)].loc[ks]
+
+    def rho(f, task, model, signal, ks=slice(None)):
+        return _scores(f, task, "spearman")[(model, signal)].loc[ks]
+
+    def first(f, task, model, column, k):
+        c = _calibration(f, task)
+        return float(c[(c.model == model) & (c.k == k)][column].iloc[0])
+
+    def coverage(f, task, model, k):
+        return integer(100 * first(f, task, model, "coverage_1sigma", k))
+
+    def ks(f, task):
+        k = _scores(f, task).index
+        return [integer(k.min()), integer(k.max())]
+
+    def run_steps(f, runs, algorithm, seed=0):
+        r = runs(f)
+        return steps(r[(r.algorithm == algorithm) & (r.seed == seed)].env_steps.max())
+
+    return [
+        Quote(
+            BEYOND,
+            "Over k = 1 to 10 the disagreement and MACURA's GJS reach AUROC 0.63–0.74 and Spearman "
+            "ρ 0.33–0.50. The CVAE's best signal, its decoder variance, flags the worst errors "
+            "nearly as often from k = 5 on (0.63–0.69, against the GJS's 0.67–0.71), but does not "
+            "rank the rest (ρ ≤ 0.11).",
+            lambda f: [
+                *ks(f, "reacher"),
+                *_range(v for s in ens for v in auroc(f, "reacher", "ensemble", s)),
+                *_range(v for s in ens for v in rho(f, "reacher", "ensemble", s)),
+                GIVEN,
+                *_range(auroc(f, "reacher", "cvae", "decoder_variance", slice(5, None))),
+                *_range(auroc(f, "reacher", "ensemble", "gjs", slice(5, None))),
+                f2(rho(f, "reacher", "cvae", "decoder_variance").max()),
+            ],
+            why="k = 5: where the sentence starts",
+        ),
+        Quote(
+            BEYOND,
+            "is at chance on InvertedPendulum and Reacher** (AUROC 0.47–0.59 over all k)",
+            lambda f: _range(
+                v for t in ("inverted_pendulum", "reacher") for v in auroc(f, t, "cvae", "latent_gjs")
+            ),
+        ),
+        Quote(
+            BEYOND,
+            "The harness's CVAE was trained to convergence on all 6,500 transitions; the ensemble "
+            "is the run's, after its training rounds and AMPO's feature adaptation. The CVAE's mean "
+            "squared error is 120× lower at k = 1 (0.00009 against 0.0102) and 260× at k = 10.",
+            lambda f: [
+                run_steps(f, reacher, "ampo"),
+                sig(first(f, "reacher", "ensemble", "error_mean", 1)
+                    / first(f, "reacher", "cvae", "error_mean", 1), 2),
+                GIVEN,
+                sig(first(f, "reacher", "cvae", "error_mean", 1), 1),
+                sig(first(f, "reacher", "ensemble", "error_mean", 1), 3),
+                sig(first(f, "reacher", "ensemble", "error_mean", 10)
+                    / first(f, "reacher", "cvae", "error_mean", 10), 2),
+                GIVEN,
+            ],
+            why="k = 1 and 10: the steps compared",
+        ),
+        Quote(
+            BEYOND,
+            "Coverage of the 1σ interval at k = 1: 90 % (CVAE; too wide) and 59 % (ensemble; too "
+            "narrow). At k = 10 both fall to 13–17 %.",
+            lambda f: [
+                GIVEN,
+                coverage(f, "reacher", "cvae", 1),
+                coverage(f, "reacher", "ensemble", 1),
+                GIVEN,
+                *_range((100 * first(f, "reacher", m, "coverage_1sigma", 10)
+                         for m in ("cvae", "ensemble")), integer),
+            ],
+            why="k = 1 and 10: the steps",
+        ),
+        Quote(
+            BEYOND,
+            "AUROC 0.89–0.97 and Spearman ρ 0.57–0.69 over k = 1 to 10. Keeping its most certain "
+            "half of the one-step samples keeps 0.11× the mean error (the ensemble's disagreement: "
+            "0.18×). The ensemble's own aleatoric variance is nearly as good (0.84–0.93); its "
+            "disagreement is next (0.72–0.82).",
+            lambda f: [
+                *_range(auroc(f, "hopper", "cvae", "decoder_variance")),
+                *_range(rho(f, "hopper", "cvae", "decoder_variance")),
+                *ks(f, "hopper"),
+                f2(_score(f, "hopper", "cvae", "decoder_variance", 1, "kept50_error_ratio")),
+                f2(_score(f, "hopper", "ensemble", "disagreement", 1, "kept50_error_ratio")),
+                *_range(auroc(f, "hopper", "ensemble", "aleatoric_variance")),
+                *_range(auroc(f, "hopper", "ensemble", "disagreement")),
+            ],
+            holds=lambda f: (_scores(f, "hopper").idxmax(axis=1) == ("cvae", "decoder_variance")).all(),
+        ),
+        Quote(
+            BEYOND,
+            "both were trained on the same 7,000 transitions, the CVAE by the run, the ensemble by "
+            "the harness. One step ahead the CVAE's sampled next state has 1.18× the ensemble's "
+            "error (0.071 against 0.060), ten steps ahead 1.8× (0.75 against 0.42).",
+            lambda f: [
+                run_steps(f, gated_hopper, "cvae_mbpo"),
+                sig(first(f, "hopper", "cvae", "error_mean", 1)
+                    / first(f, "hopper", "ensemble", "error_mean", 1), 3),
+                sig(first(f, "hopper", "cvae", "error_mean", 1), 2),
+                sig(first(f, "hopper", "ensemble", "error_mean", 1), 2),
+                sig(first(f, "hopper", "cvae", "error_mean", 10)
+                    / first(f, "hopper", "ensemble", "error_mean", 10), 2),
+                sig(first(f, "hopper", "cvae", "error_mean", 10), 2),
+                sig(first(f, "hopper", "ensemble", "error_mean", 10), 2),
+            ],
+        ),
+        Quote(
+            BEYOND,
+            "for the ensemble (0.42–0.57) as for the CVAE's latent draws (0.33–0.51)",
+            lambda f: [
+                *_range(auroc(f, "hopper", "ensemble", "gjs")),
+                *_range(auroc(f, "hopper", "cvae", "latent_gjs")),
+            ],
+        ),
+        Quote(
+            BEYOND,
+            "Coverage of the 1σ interval at k = 1: 54 % (CVAE) and 72 % (ensemble); at k = 10, 7 % "
+            "and 10 %.",
+            lambda f: [
+                GIVEN,
+                coverage(f, "hopper", "cvae", 1),
+                coverage(f, "hopper", "ensemble", 1),
+                GIVEN,
+                coverage(f, "hopper", "cvae", 10),
+                coverage(f, "hopper", "ensemble", 10),
+            ],
+            why="k = 1 and 10: the steps",
+        ),
+    ]
+
+
+# ---------------------------------------------------------------------------------------------
+# Efficiency
+
+EFFICIENCY = "docs/results/efficiency.md"
+#: Runs A, B, C of the efficiency page.
+BENCHMARKS = (
+    "benchmarks/results/world_model_efficiency_2threads.json",
+    "benchmarks/results/world_model_efficiency.json",
+    "benchmarks/results/world_model_efficiency_2threads_compiled.json",
+)
+
+
+def _bench(f: Files) -> list[dict]:
+    return [f.json(path)["results"] for path in BENCHMARKS]
+
+
+def _round(r: dict, compiled: bool = False) -> float | None:
+    rounds = r.get("train_round_compiled") if compiled else r["train_round"]
+    return None if rounds is None else rounds["cvae"]["seconds"] / rounds["ensemble"]["seconds"]
+
+
+def _epoch(r: dict, compiled: bool = False) -> float | None:
+    epochs = r.get("train_epoch_compiled") if compiled else r["train_epoch"]
+    if epochs is None:
+        return None
+    return epochs["cvae_elbo"]["seconds_median"] / epochs["ensemble"]["seconds_median"]
+
+
+def _rollout(r: dict, against: str) -> float:
+    steps_per_s = r["rollout_1_step"]
+    return steps_per_s["cvae"]["transitions_per_s"] / steps_per_s[against]["transitions_per_s"]
+
+
+def _mse(r: dict, key: str) -> float:
+    q = r["test_quality"]
+    return q["cvae"][key] / q["ensemble"][key]
+
+
+def _abc(values, fmt=f2) -> str:
+    return " / ".join(fmt(v) for v in values)
+
+
+def _with_compiled(f: Files, ratio) -> str:
+    cells = []
+    for r in _bench(f):
+        compiled = ratio(r, True)
+        text = f2(ratio(r))
+        cells.append(text if compiled is None else f"{text} ({f2(compiled)} compiled)")
+    return " / ".join(cells)
+
+
+def _training_range(f: Files) -> list[str]:
+    return _range(
+        v for r in _bench(f) for v in (_round(r), _round(r, True)) if v is not None
+    )
+
+
+def _rollout_range(f: Files) -> list[str]:
+    return _range(_rollout(r, "ensemble_sampled") for r in _bench(f))
+
+
+def _efficiency() -> list:
+    return [
+        Quote(
+            EFFICIENCY,
+            "a whole model round costs 0.23–0.33× of the ensemble's, an ELBO epoch 0.34–0.47× with "
+            "both training losses compiled (0.38–0.62× eager), and one-step accuracy is better or "
+            "equal. A CVAE rollout step is 0.74–0.91× as fast as the ensemble's drawn member",
+            lambda f: [
+                *_training_range(f),
+                *_range(v for r in _bench(f) if (v := _epoch(r, True)) is not None),
+                *_range(_epoch(r) for r in _bench(f)),
+                *_rollout_range(f),
+            ],
+            source="benchmarks/results/world_model_efficiency*.json",
+            holds=lambda f: all(
+                _mse(r, k) <= 1.0 for r in _bench(f) for k in ("one_step_mse", "reward_mse")
+            ),
+        ),
+        Table(
+            EFFICIENCY,
+            "| what | CVAE / ensemble, A / B / C | files |",
+            lambda f: {
+                "a whole round to early stopping": [_with_compiled(f, _round), ""],
+                "one ELBO epoch": [_with_compiled(f, _epoch), ""],
+                "one rollout step, against the drawn member": [
+                    _abc(_rollout(r, "ensemble_sampled") for r in _bench(f)), ""
+                ],
+                "one rollout step, against every member (MBPO's code)": [
+                    _abc((_rollout(r, "ensemble_all") for r in _bench(f)), f1), ""
+                ],
+                "test one-step MSE, next state": [
+                    _abc(_mse(r, "one_step_mse") for r in _bench(f)), ""
+                ],
+                "test one-step MSE, reward": [_abc(_mse(r, "reward_mse") for r in _bench(f)), ""],
+            },
+            "benchmarks/results/world_model_efficiency*.json (A, B, C)",
+        ),
+        Quote(
+            EFFICIENCY,
+            "the CVAE stops early (113–124 epochs over its three phases, against the ensemble's "
+            "158–189 dearer epochs)",
+            lambda f: [
+                *_range(
+                    (
+                        sum(rounds["cvae"][f"{p}_epochs"] for p in ("elbo", "distill", "nll"))
+                        for r in _bench(f)
+                        for rounds in (r["train_round"], r.get("train_round_compiled"))
+                        if rounds
+                    ),
+                    integer,
+                ),
+                *_range(
+                    (
+                        rounds["ensemble"]["nll_epochs"]
+                        for r in _bench(f)
+                        for rounds in (r["train_round"], r.get("train_round_compiled"))
+                        if rounds
+                    ),
+                    integer,
+                ),
+            ],
+        ),
+    ]
+
+
 # ---------------------------------------------------------------------------------------------
 # The algorithm pages' results
 
@@ -1390,6 +1654,8 @@ DECLARED: list = [
     _calibration_table("reacher", "Calibration, Reacher"),
     _calibration_table("hopper", "Calibration, Hopper"),
     *_calibration_quotes(),
+    *_more_calibration_quotes(),
+    *_efficiency(),
     *_gating(),
     *_algorithm_pages(),
     _verdict_table(INDEX, "| claim of the paper | verdict here | page |", True),
@@ -1403,8 +1669,8 @@ SCOPES: list[Scope] = [
     Scope(CLAIM_E, skip_sections=("Decision rule",)),
     Scope(INDEX, sections=("Verdicts",), kinds=("tables",)),
     Scope(README, sections=("Results: the paper's claims",), kinds=("tables",)),
-    Scope(BEYOND, sections=("Calibration, ",), kinds=("tables",)),
-    Scope(BEYOND, sections=("Calibration, InvertedPendulum", "Across the three tasks")),
+    Scope(BEYOND, sections=("Calibration, ", "Across the three tasks")),
+    Scope(EFFICIENCY),
     Scope(BEYOND, sections=("Gated rollouts against ungated ones",)),
     *(Scope(f"{ALGORITHMS}/{a}.md", sections=("Results",), kinds=("tables",)) for a in SIX),
     Scope(f"{ALGORITHMS}/index.md", sections=("Results at a glance",), kinds=("tables",)),
