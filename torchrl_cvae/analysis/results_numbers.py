@@ -33,7 +33,9 @@ code blocks outside the regions (budgets, sizes, commands), the protocol bullets
 paragraph of ``docs/results/index.md`` (budgets and seed counts of runs, some not finished), the
 "Decision rule for the 10-seed runs" sections (the rule's parameters, stated before the runs), the
 gate-cost benchmark section of ``docs/beyond-the-paper.md``, and the experiment records
-``results/*/README.md`` (their own run tables and histories). A quote that is in a plain
+``results/*/README.md`` but for their run tables (env steps, wall time, last status update of
+each run, checked against its ``metrics.csv`` and ``status.json``; the records of experiments
+still running, ``paper150_hopper`` and ``planning_mpc``, are left out). A quote that is in a plain
 paragraph is checked all the same; it is only the coverage that stops at the regions.
 
 The bootstrap intervals of the IQM are read from the aggregate's ``iqm.csv`` (rerunning 20,000
@@ -587,6 +589,14 @@ def main(argv: list[str] | None = None) -> int:
         f"{n_unchecked} spans deliberately unchecked",
         file=sys.stderr,
     )
+    if problems:
+        print(
+            "A page that says something else than its files: correct the page (or the files). "
+            "A quote no longer in its page, or an undeclared number: update the declarations in "
+            "torchrl_cvae/analysis/results_numbers_declared.py (a Table, a Quote, or an "
+            "Unchecked with its reason).",
+            file=sys.stderr,
+        )
     return 1 if (problems and args.check) else 0
 
 

@@ -18,6 +18,7 @@ from scipy import stats
 from torchrl_cvae.analysis.aggregate import DEFAULT_THRESHOLDS, normalized_scores
 from torchrl_cvae.analysis.results_numbers import (
     GIVEN,
+    ROOT as ROOT_PATH,
     Files,
     Quote,
     Scope,
@@ -1643,6 +1644,53 @@ def _algorithm_pages() -> list:
 
 
 # ---------------------------------------------------------------------------------------------
+# The experiment records' run tables (results/<experiment>/README.md)
+
+#: The experiments whose record is checked; ``paper150_hopper`` and ``planning_mpc`` are still
+#: running (their tables follow the runs as they go) and are left to their own records.
+RECORDS = (IP, RE, SW, GATING)
+
+
+def _run_rows(f: Files, experiment: str, wall: bool) -> dict[str, list[str]]:
+    """Per run folder under ``runs/`` (``ampo/seed0``, ``hopper/cvae_mbpo/seed0``): its env
+    steps (the last evaluation of its ``metrics.csv``; a run stopped between checkpoints has a
+    ``status.json`` of its last checkpoint), and with ``wall`` its wall time (the last
+    ``wall_time`` of its ``metrics.csv``) and the time of its last status update (UTC)."""
+    import datetime
+
+    out = {}
+    runs = f.root / experiment / "runs"
+    for status in sorted(runs.glob("**/status.json")):
+        run = status.parent.relative_to(runs).as_posix()
+        record = f.json(status.relative_to(f.root).as_posix())
+        metrics = f.csv((status.parent / "metrics.csv").relative_to(f.root).as_posix())
+        cells = [str(int(metrics.env_steps.max())), GIVEN]
+        if wall:
+            updated = datetime.datetime.fromtimestamp(record["updated"], datetime.timezone.utc)
+            cells += [_seconds(metrics.wall_time.max()), updated.strftime("%Y-%m-%d %H:%M")]
+        out[run] = [*cells, ""]
+    return out
+
+
+def _records() -> list:
+    return [
+        Table(
+            f"{experiment}/README.md",
+            header,
+            lambda f, e=experiment, w=wall: _run_rows(f, e, w),
+            "each run's status.json and metrics.csv",
+            why="the state is a word of status.json; its number-free text is not compared",
+        )
+        for experiment in RECORDS
+        for header, wall in (
+            ("| run | env steps | state | wall time (s) | last status update (UTC) | code |", True),
+            ("| run | env steps | state | code |", False),
+        )
+        if header in (ROOT_PATH / experiment / "README.md").read_text()
+    ]
+
+
+# ---------------------------------------------------------------------------------------------
 # DECLARED and SCOPES
 
 DECLARED: list = [
@@ -1658,6 +1706,7 @@ DECLARED: list = [
     *_efficiency(),
     *_gating(),
     *_algorithm_pages(),
+    *_records(),
     _verdict_table(INDEX, "| claim of the paper | verdict here | page |", True),
     _verdict_table(README, "| claim of the paper | verdict here |", False),
 ]
@@ -1674,4 +1723,5 @@ SCOPES: list[Scope] = [
     Scope(BEYOND, sections=("Gated rollouts against ungated ones",)),
     *(Scope(f"{ALGORITHMS}/{a}.md", sections=("Results",), kinds=("tables",)) for a in SIX),
     Scope(f"{ALGORITHMS}/index.md", sections=("Results at a glance",), kinds=("tables",)),
+    *(Scope(f"{e}/README.md", sections=("Runs",), kinds=("tables",)) for e in RECORDS),
 ]
