@@ -218,3 +218,31 @@ def test_main_check_fails_on_a_mismatch(tmp_path, monkeypatch, capsys):
     assert "page says '1.4', files say '1.5'" in capsys.readouterr().out
     (tmp_path / "page.md").write_text(PAGE)
     assert rn.main(["--check", "--root", str(files.root)]) == 0
+
+
+def test_bold_marks_the_highest_value_of_each_column(tmp_path):
+    page = (
+        "| signal | k = 1 | k = 3 |\n| --- | --- | --- |\n"
+        "| x | **0.71** | 0.55 |\n| y | 0.47 | **0.68** |\n"
+    )
+    (tmp_path / "t.md").write_text(page)
+    rows = {"x": ["0.71", "0.55"], "y": ["0.47", "0.68"]}
+    table = rn.Table("t.md", "| signal | k = 1 | k = 3 |", lambda f: rows, bold_max=True)
+    assert rn.check([table], [rn.Scope("t.md")], rn.Files(tmp_path)) == []
+    (tmp_path / "t.md").write_text(page.replace("| 0.55 |", "| **0.55** |"))
+    (problem,) = rn.check([table], [rn.Scope("t.md")], rn.Files(tmp_path))
+    assert "column 'k = 3'" in problem.where
+
+
+def test_rows_keyed_by_two_columns(tmp_path):
+    page = (
+        "| task | method | at 5,500 |\n| --- | --- | --- |\n"
+        "| Reacher | `a` | −22.5 |\n| Hopper | `a` | 138.9 |\n"
+    )
+    (tmp_path / "t.md").write_text(page)
+    rows = {"Reacher / a": ["−22.5"], "Hopper / a": ["138.9"]}
+    table = rn.Table("t.md", "| task | method | at 5,500 |", lambda f: rows, key_columns=2)
+    assert rn.check([table], [rn.Scope("t.md")], rn.Files(tmp_path)) == []
+    rows["Hopper / a"] = ["139.0"]
+    (problem,) = rn.check([table], [rn.Scope("t.md")], rn.Files(tmp_path))
+    assert (problem.quoted, problem.recomputed) == ("138.9", "139.0")

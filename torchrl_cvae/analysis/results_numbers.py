@@ -105,6 +105,8 @@ class Table:
     key_columns: int = 1
     #: Why a cell given as :data:`GIVEN` is not recomputed.
     why: str = ""
+    #: True: in every column the bold cells are exactly those with the column's highest number.
+    bold_max: bool = False
 
 
 @dataclass(frozen=True)
@@ -377,6 +379,27 @@ def _evaluate(name: str, make: Callable[[], object], page: str) -> tuple[object,
         return None, [Problem(page, name, "", f"cannot recompute: {type(err).__name__}: {err}")]
 
 
+def _bold_max(table: Table, region: _Region) -> list[Problem]:
+    """The columns of a table whose bold cells are not the cells of its highest number."""
+    problems = []
+    header, rows = region.rows[0], region.rows[1:]
+    for col in range(table.key_columns, len(header)):
+        cells = [row[col] for row in rows if col < len(row)]
+        values = [float(numbers(c)[0].replace("−", "-").replace(",", "")) for c in cells]
+        best = max(values)
+        bold = [c.startswith("**") for c in cells]
+        if bold != [v == best for v in values]:
+            problems.append(
+                Problem(
+                    table.page,
+                    f"table {table.header[:40]!r}, column {header[col]!r}",
+                    "bold: " + " ".join(c for c, b in zip(cells, bold) if b),
+                    f"highest: {best:g}",
+                )
+            )
+    return problems
+
+
 def check(
     declared: Iterable[Table | Quote | Unchecked],
     scopes: Iterable[Scope],
@@ -438,6 +461,9 @@ def check(
                             numbers(cell),
                             numbers(str(exp)),
                         )
+            if item.bold_max:
+                for region in regions:
+                    problems += _bold_max(item, region)
         else:
             found = _find(item.text, _page_text(page_text(item.page)))
             if not found:

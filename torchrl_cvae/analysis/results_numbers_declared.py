@@ -243,6 +243,12 @@ def _claim_a() -> list:
                 integer(min(at(ip(f), "cvae_mbpo", 5000).min(), at(ip(f), "mbpo", 5000).min())),
                 steps(ip(f).env_steps.max()),
             ],
+            holds=lambda f: _overlap(
+                iqm(f, ip(f), f"{IP}/aggregate", "cvae_mbpo", 0.5),
+                iqm(f, ip(f), f"{IP}/aggregate", "mbpo", 0.5),
+            )
+            and min(at(ip(f), "cvae_mbpo", 5000).min(), at(ip(f), "mbpo", 5000).min())
+            == ip(f)["return"].max(),
         ),
         Quote(
             CLAIM_A,
@@ -255,6 +261,14 @@ def _claim_a() -> list:
                 iqm_step(ip(f), 0.5),
                 *iqm_parts(f, ip(f), f"{IP}/aggregate", "ampo", 0.5),
             ],
+            holds=lambda f: (
+                iqm(f, ip(f), f"{IP}/aggregate", "ampo", 0.5)[0]
+                > iqm(f, ip(f), f"{IP}/aggregate", "cvae_mbpo", 0.5)[2]
+            )
+            and _overlap(
+                iqm(f, ip(f), f"{IP}/aggregate", "ampo", 0.5),
+                iqm(f, ip(f), f"{IP}/aggregate", "cvae_mbpo", 0.5),
+            ),
         ),
         Quote(
             CLAIM_A,
@@ -295,6 +309,16 @@ def _claim_a() -> list:
                 *(mean_at(reacher(f), a, 6500) for a in MODEL_FREE),
             ],
             why="6,500: the step of the table",
+            holds=lambda f: all(
+                _overlap(
+                    iqm(f, reacher(f), f"{RE}/aggregate", a),
+                    iqm(f, reacher(f), f"{RE}/aggregate", b),
+                )
+                for a in MODEL_BASED
+                for b in MODEL_BASED
+            )
+            and min(at(reacher(f), a, 6500).mean() for a in MODEL_BASED)
+            > max(at(reacher(f), a, 6500).mean() for a in MODEL_FREE),
         ),
         Unchecked(
             CLAIM_A,
@@ -855,6 +879,7 @@ def _calibration_table(task: str, section: str) -> Table:
         rows,
         f"{CALIBRATION}/calibration_{task}.csv (auroc_worst10, spearman)",
         section=section,
+        bold_max=True,
     )
 
 
