@@ -32,7 +32,7 @@ seed identifiers (``seed 4``, ``seeds 0–4``), ``1σ``/``2σ``, the pages' plai
 code blocks outside the regions (budgets, sizes, commands), the protocol bullets and the claim (b)
 paragraph of ``docs/results/index.md`` (budgets and seed counts of runs, some not finished), the
 "Decision rule for the 10-seed runs" sections (the rule's parameters, stated before the runs), the
-gate-cost benchmark section of ``docs/beyond-the-paper.md``, and the experiment records
+prose of ``docs/beyond-the-paper.md`` above its gate-cost section, and the experiment records
 ``results/*/README.md`` but for their run tables (env steps, wall time, last status update of
 each run, checked against its ``metrics.csv`` and ``status.json``; the records of experiments
 still running, ``paper150_hopper`` and ``planning_mpc``, are left out). A quote that is in a plain

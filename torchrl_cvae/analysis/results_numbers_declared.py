@@ -1550,6 +1550,51 @@ def _efficiency() -> list:
     ]
 
 
+GATE_COST = "benchmarks/results/gate_signal_throughput_1thread.json"
+
+
+def _gate_cost() -> list:
+    def alone(f, signal):
+        runs = f.json(GATE_COST)["cvae_signal_alone_chunk_4096"]
+        return f2(runs[signal]["seconds_median"] / runs["all"]["seconds_median"])
+
+    return [
+        Quote(
+            BEYOND,
+            "At Hopper sizes, in chunks the CVAE's signal is 2.4× and the ensemble's 2.1× faster "
+            "than in one piece.",
+            lambda f: [
+                f1(f.json(GATE_COST)["results"][k]["chunk_4096"]["speedup"])
+                for k in ("cvae latent_gjs", "ensemble gjs")
+            ],
+            source=GATE_COST,
+        ),
+        Quote(
+            BEYOND,
+            "`decoder_variance` alone costs 0.43×, `latent_spread` 0.45×, `encoder_kl` 0.59×, "
+            "`latent_gjs` 0.67× (its 28 pairwise divergences are the dear part) and "
+            "`prior_variance` 0.07× (no decoding).",
+            lambda f: [
+                *(alone(f, s) for s in ("decoder_variance", "latent_spread", "encoder_kl", "latent_gjs")),
+                integer(math.comb(f.json(GATE_COST)["draws"], 2)),
+                alone(f, "prior_variance"),
+            ],
+            source=GATE_COST,
+        ),
+        Quote(
+            BEYOND,
+            "1 thread, 100,000 transitions, median of 3,",
+            lambda f: [
+                integer(f.json(GATE_COST)["machine"]["torch_threads"]),
+                steps(f.json(GATE_COST)["states"]),
+                GIVEN,
+            ],
+            source=GATE_COST,
+            why="3: the benchmark's repeats (its code, not its JSON)",
+        ),
+    ]
+
+
 # ---------------------------------------------------------------------------------------------
 # The algorithm pages' results
 
@@ -1729,6 +1774,7 @@ DECLARED: list = [
     *_calibration_quotes(),
     *_more_calibration_quotes(),
     *_efficiency(),
+    *_gate_cost(),
     *_gating(),
     *_algorithm_pages(),
     *_records(),
@@ -1743,7 +1789,7 @@ SCOPES: list[Scope] = [
     Scope(CLAIM_E, skip_sections=("Decision rule",)),
     Scope(INDEX, sections=("Verdicts",), kinds=("tables",)),
     Scope(README, sections=("Results: the paper's claims",), kinds=("tables",)),
-    Scope(BEYOND, sections=("Calibration, ", "Across the three tasks")),
+    Scope(BEYOND, sections=("What the gate costs", "Calibration, ", "Across the three tasks")),
     Scope(EFFICIENCY),
     Scope(BEYOND, sections=("Gated rollouts against ungated ones",)),
     *(Scope(f"{ALGORITHMS}/{a}.md", sections=("Results",), kinds=("tables",)) for a in SIX),
