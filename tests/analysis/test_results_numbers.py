@@ -72,13 +72,19 @@ def _declared(page: str = "page.md"):
         rn.Quote(
             page,
             "Over 2 seeds the method scores 1.5 on average.",
-            lambda f: [rn.integer(f.csv("returns.csv").seed.nunique()), rn.f1(_stats(f, "a").mean())],
+            lambda f: [
+                rn.integer(f.csv("returns.csv").seed.nunique()),
+                rn.f1(_stats(f, "a").mean()),
+            ],
         ),
         rn.Table(
             page,
             "| algorithm | mean | range |",
             lambda f: {
-                a: [rn.f1(_stats(f, a).mean()), f"{rn.f1(_stats(f, a).min())} to {rn.f1(_stats(f, a).max())}"]
+                a: [
+                    rn.f1(_stats(f, a).mean()),
+                    f"{rn.f1(_stats(f, a).min())} to {rn.f1(_stats(f, a).max())}",
+                ]
                 for a in ("a", "b")
             },
         ),

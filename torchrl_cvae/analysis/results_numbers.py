@@ -49,28 +49,27 @@ from __future__ import annotations
 import argparse
 import functools
 import json
-import math
 import re
 import sys
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Iterable, Sequence
 
 import numpy as np
 import pandas as pd
 
 __all__ = [
     "GIVEN",
-    "Table",
-    "Quote",
-    "Unchecked",
-    "Scope",
     "Files",
     "Problem",
-    "numbers",
+    "Quote",
+    "Scope",
+    "Table",
+    "Unchecked",
     "check",
     "declarations",
     "main",
+    "numbers",
 ]
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -97,7 +96,7 @@ class Table:
 
     page: str
     header: str
-    rows: Callable[["Files"], dict[str, Sequence[object]]]
+    rows: Callable[[Files], dict[str, Sequence[object]]]
     source: str = ""
     #: Only the tables under a heading that starts with this (tables with the same header).
     section: str = ""
@@ -116,12 +115,12 @@ class Quote:
 
     page: str
     text: str
-    values: Callable[["Files"], Sequence[object]]
+    values: Callable[[Files], Sequence[object]]
     source: str = ""
     why: str = ""
     #: A statement of the quote in words ("two of the five fell back", "the intervals
     #: overlap"), tested on the files: a function returning True when it holds.
-    holds: Callable[["Files"], bool] | None = None
+    holds: Callable[[Files], bool] | None = None
 
 
 @dataclass(frozen=True)
@@ -156,18 +155,22 @@ class Problem:
     recomputed: str
 
     def __str__(self) -> str:
-        return f"{self.page}: {self.where}: page says {self.quoted!r}, files say {self.recomputed!r}"
+        return (
+            f"{self.page}: {self.where}: page says {self.quoted!r}, files say {self.recomputed!r}"
+        )
 
 
 # ---------------------------------------------------------------------------------------------
 # Numbers in markdown text
 
-_NUMBER = re.compile(r"(?:(?<![\w.,])[−-])?(?<![\w.])(?:\d{1,3}(?:,\d{3})+|\d+)(?:\.\d+)?(?!\w|\.\d)")
+_NUMBER = re.compile(
+    r"(?:(?<![\w.,])[−-])?(?<![\w.])(?:\d{1,3}(?:,\d{3})+|\d+)(?:\.\d+)?(?!\w|\.\d)"
+)
 #: Spans whose digits are not numbers of a result (see the module docstring).
 _MASKS = [
     re.compile(r"`[^`]*`"),  # inline code
     re.compile(r"\]\([^)]*\)"),  # link targets
-    re.compile(r"<!--.*?-->", re.S),
+    re.compile(r"<!--.*?-->", re.DOTALL),
     re.compile(r"\bFigs?\.\s*\d+[a-z]?(?:/[a-z])?(?:(?:\s*(?:,|and)\s*)\d+[a-z]?)*"),
     re.compile(r"\beq\.\s*\d+"),
     re.compile(r"§\d+"),
@@ -279,7 +282,7 @@ def _regions(markdown: str) -> list[_Region]:
 
 def _page_text(markdown: str) -> str:
     """The page without its code blocks, whitespace squashed (what quotes are matched against)."""
-    return _squash(re.sub(r"^\s*```.*?^\s*```", " ", markdown, flags=re.S | re.M))
+    return _squash(re.sub(r"^\s*```.*?^\s*```", " ", markdown, flags=re.DOTALL | re.MULTILINE))
 
 
 def _key(cell: str) -> str:
@@ -332,7 +335,9 @@ class Files:
         """A value of a run's ``config.yaml`` (dotted ``key``)."""
         from omegaconf import OmegaConf
 
-        cfg = self.cached(("config", run_dir), lambda: OmegaConf.load(Path(run_dir) / "config.yaml"))
+        cfg = self.cached(
+            ("config", run_dir), lambda: OmegaConf.load(Path(run_dir) / "config.yaml")
+        )
         return OmegaConf.select(cfg, key, throw_on_missing=True)
 
 
@@ -340,7 +345,7 @@ class Files:
 # The check
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _pattern(text: str) -> re.Pattern:
     """A quote as a pattern: its words as written, each of its numbers any number, so that a page
     whose number changed still matches and the change is reported as a mismatch."""
@@ -372,10 +377,13 @@ def _compare(page: str, where: str, quoted: Sequence[str], recomputed: Sequence[
     return problems
 
 
-def _evaluate(name: str, make: Callable[[], object], page: str) -> tuple[object, list[Problem]]:
+def _evaluate(
+    name: str, make: Callable[[Files], object], files: Files, page: str
+) -> tuple[object, list[Problem]]:
+    # A missing file or column, or any error of a recomputation, is a failure of the check, named.
     try:
-        return make(), []
-    except Exception as err:  # a missing file or column is a failure of the check, named
+        return make(files), []
+    except Exception as err:  # noqa: BLE001
         return None, [Problem(page, name, "", f"cannot recompute: {type(err).__name__}: {err}")]
 
 
@@ -432,7 +440,7 @@ def check(
             if not regions:
                 problems.append(Problem(item.page, "table", item.header, "no such table"))
                 continue
-            expected, failed = _evaluate(item.header, lambda: item.rows(files), item.page)
+            expected, failed = _evaluate(item.header, item.rows, files, item.page)
             problems += failed
             if failed:
                 continue
@@ -470,15 +478,18 @@ def check(
                 problems.append(Problem(item.page, "quote", item.text, "not in the page"))
                 continue
             if isinstance(item, Quote):
-                values, failed = _evaluate(item.text, lambda: item.values(files), item.page)
+                values, failed = _evaluate(item.text, item.values, files, item.page)
                 problems += failed
                 if not failed:
                     for _, _, occurrence in found:
                         problems += _compare(
-                            item.page, f"quote {item.text[:50]!r}", numbers(occurrence), list(values)
+                            item.page,
+                            f"quote {item.text[:50]!r}",
+                            numbers(occurrence),
+                            list(values),
                         )
                 if item.holds is not None:
-                    held, failed = _evaluate(item.text, lambda: item.holds(files), item.page)
+                    held, failed = _evaluate(item.text, item.holds, files, item.page)
                     problems += failed
                     if not failed and not held:
                         problems.append(
@@ -580,7 +591,7 @@ def steps(x: float) -> str:
 
 def integer(x: float) -> str:
     """A whole number (a count)."""
-    return f"{int(round(x))}"
+    return f"{float(x):.0f}"
 
 
 # The declarations live in their own module; they are loaded on first use.

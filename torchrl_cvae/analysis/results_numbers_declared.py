@@ -18,7 +18,6 @@ from scipy import stats
 from torchrl_cvae.analysis.aggregate import DEFAULT_THRESHOLDS, normalized_scores
 from torchrl_cvae.analysis.results_numbers import (
     GIVEN,
-    ROOT as ROOT_PATH,
     Files,
     Quote,
     Scope,
@@ -30,6 +29,9 @@ from torchrl_cvae.analysis.results_numbers import (
     integer,
     sig,
     steps,
+)
+from torchrl_cvae.analysis.results_numbers import (
+    ROOT as ROOT_PATH,
 )
 
 __all__ = ["DECLARED", "SCOPES"]
@@ -174,7 +176,12 @@ def _ip_table(f: Files) -> dict[str, list[str]]:
             finite = all(math.isfinite(v) for v in firsts.values())
             mean = steps(np.mean(list(firsts.values()))) if finite else ""
         label = a if a not in MODEL_FREE else f"{a} (G = 1)"
-        out[label] = [*(mean_at(runs, a, s) for s in (1000, 2000, 3000, 4000)), last, per_seed, mean]
+        out[label] = [
+            *(mean_at(runs, a, s) for s in (1000, 2000, 3000, 4000)),
+            last,
+            per_seed,
+            mean,
+        ]
     return out
 
 
@@ -243,12 +250,14 @@ def _claim_a() -> list:
                 integer(min(at(ip(f), "cvae_mbpo", 5000).min(), at(ip(f), "mbpo", 5000).min())),
                 steps(ip(f).env_steps.max()),
             ],
-            holds=lambda f: _overlap(
-                iqm(f, ip(f), f"{IP}/aggregate", "cvae_mbpo", 0.5),
-                iqm(f, ip(f), f"{IP}/aggregate", "mbpo", 0.5),
-            )
-            and min(at(ip(f), "cvae_mbpo", 5000).min(), at(ip(f), "mbpo", 5000).min())
-            == ip(f)["return"].max(),
+            holds=lambda f: (
+                _overlap(
+                    iqm(f, ip(f), f"{IP}/aggregate", "cvae_mbpo", 0.5),
+                    iqm(f, ip(f), f"{IP}/aggregate", "mbpo", 0.5),
+                )
+                and min(at(ip(f), "cvae_mbpo", 5000).min(), at(ip(f), "mbpo", 5000).min())
+                == ip(f)["return"].max()
+            ),
         ),
         Quote(
             CLAIM_A,
@@ -262,12 +271,14 @@ def _claim_a() -> list:
                 *iqm_parts(f, ip(f), f"{IP}/aggregate", "ampo", 0.5),
             ],
             holds=lambda f: (
-                iqm(f, ip(f), f"{IP}/aggregate", "ampo", 0.5)[0]
-                > iqm(f, ip(f), f"{IP}/aggregate", "cvae_mbpo", 0.5)[2]
-            )
-            and _overlap(
-                iqm(f, ip(f), f"{IP}/aggregate", "ampo", 0.5),
-                iqm(f, ip(f), f"{IP}/aggregate", "cvae_mbpo", 0.5),
+                (
+                    iqm(f, ip(f), f"{IP}/aggregate", "ampo", 0.5)[0]
+                    > iqm(f, ip(f), f"{IP}/aggregate", "cvae_mbpo", 0.5)[2]
+                )
+                and _overlap(
+                    iqm(f, ip(f), f"{IP}/aggregate", "ampo", 0.5),
+                    iqm(f, ip(f), f"{IP}/aggregate", "cvae_mbpo", 0.5),
+                )
             ),
         ),
         Quote(
@@ -298,7 +309,10 @@ def _claim_a() -> list:
             "average",
             lambda f: [
                 GIVEN,
-                *(mean_at(reacher(f), a, 6500) for a in ("cvae_mbpo", "mbpo", "ampo", "cvae_no_adapt")),
+                *(
+                    mean_at(reacher(f), a, 6500)
+                    for a in ("cvae_mbpo", "mbpo", "ampo", "cvae_no_adapt")
+                ),
                 *(
                     f2(iqm(f, reacher(f), f"{RE}/aggregate", a)[0])
                     for a in ("cvae_mbpo", "mbpo", "ampo", "cvae_no_adapt")
@@ -309,16 +323,18 @@ def _claim_a() -> list:
                 *(mean_at(reacher(f), a, 6500) for a in MODEL_FREE),
             ],
             why="6,500: the step of the table",
-            holds=lambda f: all(
-                _overlap(
-                    iqm(f, reacher(f), f"{RE}/aggregate", a),
-                    iqm(f, reacher(f), f"{RE}/aggregate", b),
+            holds=lambda f: (
+                all(
+                    _overlap(
+                        iqm(f, reacher(f), f"{RE}/aggregate", a),
+                        iqm(f, reacher(f), f"{RE}/aggregate", b),
+                    )
+                    for a in MODEL_BASED
+                    for b in MODEL_BASED
                 )
-                for a in MODEL_BASED
-                for b in MODEL_BASED
-            )
-            and min(at(reacher(f), a, 6500).mean() for a in MODEL_BASED)
-            > max(at(reacher(f), a, 6500).mean() for a in MODEL_FREE),
+                and min(at(reacher(f), a, 6500).mean() for a in MODEL_BASED)
+                > max(at(reacher(f), a, 6500).mean() for a in MODEL_FREE)
+            ),
         ),
         Unchecked(
             CLAIM_A,
@@ -330,9 +346,7 @@ def _claim_a() -> list:
         Table(
             CLAIM_A,
             "| algorithm | IQM |",
-            lambda f: _iqm_rows(
-                f, both(f), f"{RE}/aggregate_pendulum_reacher", SIX, (1.0,)
-            ),
+            lambda f: _iqm_rows(f, both(f), f"{RE}/aggregate_pendulum_reacher", SIX, (1.0,)),
             "IQM over both tasks from the runs, intervals from aggregate_pendulum_reacher/iqm.csv",
         ),
     ]
@@ -376,14 +390,15 @@ def _lowest_after(runs, algorithm, level, seed) -> pd.Series:
     return rest.loc[rest["return"].idxmin()]
 
 
-#: "Fell far back": below this share of the maximum return after first reaching it (a fall to
-#: 55.6 and 64.0 of 150 is far; 120.0 is a dip).
+#: "Fell far back": below this share of the maximum return after first reaching it (below it a
+#: fall, above it a dip).
 FAR_BACK = 0.5
 
 
 def _fell_far_back(runs, algorithm, level) -> list[int]:
     return [
-        s for s, rest in _after_first(runs, algorithm, level).items()
+        s
+        for s, rest in _after_first(runs, algorithm, level).items()
         if (rest["return"] < FAR_BACK * level).any()
     ]
 
@@ -422,8 +437,6 @@ def _overlap(a: tuple, b: tuple) -> bool:
 
 
 def _claim_c() -> list:
-    level = 150.0  # InvertedPendulum's maximum return with 150-step episodes
-
     def ip_max(f):
         return float(ip(f)["return"].max())
 
@@ -434,7 +447,11 @@ def _claim_c() -> list:
             "without adaptation and 0.31 [0.04, 0.66] with it.",
             lambda f: [
                 *(
-                    steps(np.mean(list(first_reaching(ip(f), a, threshold("inverted_pendulum")).values())))
+                    steps(
+                        np.mean(
+                            list(first_reaching(ip(f), a, threshold("inverted_pendulum")).values())
+                        )
+                    )
                     for a in ("cvae_no_adapt", "cvae_mbpo")
                 ),
                 iqm_step(ip(f), 0.5),
@@ -456,7 +473,9 @@ def _claim_c() -> list:
                 integer(_held(ip(f), "cvae_no_adapt", ip_max(f), 5000)),
                 integer(n_seeds(ip(f), "cvae_no_adapt")),
             ],
-            holds=lambda f: _held(ip(f), "cvae_mbpo", ip_max(f), 5000) == n_seeds(ip(f), "cvae_mbpo"),
+            holds=lambda f: (
+                _held(ip(f), "cvae_mbpo", ip_max(f), 5000) == n_seeds(ip(f), "cvae_mbpo")
+            ),
         ),
         Quote(
             CLAIM_C,
@@ -474,7 +493,12 @@ def _claim_c() -> list:
                 f1(at(ip(f), "cvae_no_adapt", 5000).loc[2]),
                 f1(_lowest_after(ip(f), "cvae_no_adapt", ip_max(f), 1)["return"]),
                 integer(ip_max(f)),
-                f1(min(r["return"].min() for r in _after_first(ip(f), "cvae_mbpo", ip_max(f)).values())),
+                f1(
+                    min(
+                        r["return"].min()
+                        for r in _after_first(ip(f), "cvae_mbpo", ip_max(f)).values()
+                    )
+                ),
                 integer(n_seeds(ip(f), "cvae_mbpo")),
             ],
             holds=lambda f: (
@@ -513,13 +537,17 @@ def _claim_c() -> list:
                 *(
                     f3(x)
                     for a in ("cvae_mbpo", "cvae_no_adapt")
-                    for x in (_last_kl(f, IP, "inverted_pendulum", a)[0],
-                              _last_kl(f, IP, "inverted_pendulum", a)[-1])
+                    for x in (
+                        _last_kl(f, IP, "inverted_pendulum", a)[0],
+                        _last_kl(f, IP, "inverted_pendulum", a)[-1],
+                    )
                 ),
             ],
             source="figures/prior_kl_inverted_pendulum.json",
-            holds=lambda f: _last_kl(f, IP, "inverted_pendulum", "cvae_no_adapt")[0]
-            <= _last_kl(f, IP, "inverted_pendulum", "cvae_mbpo")[-1],
+            holds=lambda f: (
+                _last_kl(f, IP, "inverted_pendulum", "cvae_no_adapt")[0]
+                <= _last_kl(f, IP, "inverted_pendulum", "cvae_mbpo")[-1]
+            ),
         ),
         Table(
             CLAIM_C,
@@ -545,7 +573,10 @@ def _claim_c() -> list:
             lambda f: [
                 integer(
                     swimmer(f)[(swimmer(f).env_steps >= 2250) & (swimmer(f).env_steps <= 6500)]
-                    .groupby(["algorithm", "seed"]).size().unique().item()
+                    .groupby(["algorithm", "seed"])
+                    .size()
+                    .unique()
+                    .item()
                 ),
                 steps(_random_frames(f, swimmer(f)) + 250),
                 steps(swimmer(f).env_steps.max()),
@@ -564,7 +595,11 @@ def _claim_c() -> list:
                 integer(f.config(swimmer(f).run_dir.iloc[0], "eval_episodes")),
                 f1(at(swimmer(f), "cvae_mbpo", 6000).min()),
                 GIVEN,
-                f1(at(swimmer(f), "cvae_mbpo", 6500).loc[at(swimmer(f), "cvae_mbpo", 6000).idxmin()]),
+                f1(
+                    at(swimmer(f), "cvae_mbpo", 6500).loc[
+                        at(swimmer(f), "cvae_mbpo", 6000).idxmin()
+                    ]
+                ),
                 GIVEN,
             ],
             why="6,000 and 6,500: steps of the table",
@@ -594,17 +629,22 @@ def _claim_c() -> list:
                 steps(swimmer(f).env_steps.max() - _random_frames(f, swimmer(f))),
             ],
             why="4,000 to 6,500: steps of the table, where the comparison is read",
-            holds=lambda f: all(
-                (at(swimmer(f), "cvae_mbpo", s).mean() > at(swimmer(f), "cvae_no_adapt", s).mean())
-                == led
-                for s, led in ((4000, True), (6500, True), (5000, False), (6000, False))
-            )
-            and all(
-                _overlap(
-                    iqm(f, swimmer(f), f"{SW}/aggregate", "cvae_mbpo", x),
-                    iqm(f, swimmer(f), f"{SW}/aggregate", "cvae_no_adapt", x),
+            holds=lambda f: (
+                all(
+                    (
+                        at(swimmer(f), "cvae_mbpo", s).mean()
+                        > at(swimmer(f), "cvae_no_adapt", s).mean()
+                    )
+                    == led
+                    for s, led in ((4000, True), (6500, True), (5000, False), (6000, False))
                 )
-                for x in (0.5, 1.0)
+                and all(
+                    _overlap(
+                        iqm(f, swimmer(f), f"{SW}/aggregate", "cvae_mbpo", x),
+                        iqm(f, swimmer(f), f"{SW}/aggregate", "cvae_no_adapt", x),
+                    )
+                    for x in (0.5, 1.0)
+                )
             ),
         ),
         Quote(
@@ -626,7 +666,10 @@ def _claim_c() -> list:
                         for v in a["last"].values()
                     }.pop()
                 ),
-                *(f1(_prior_kl(f, SW, "swimmer")[a]["last_mean"]) for a in ("cvae_mbpo", "cvae_no_adapt")),
+                *(
+                    f1(_prior_kl(f, SW, "swimmer")[a]["last_mean"])
+                    for a in ("cvae_mbpo", "cvae_no_adapt")
+                ),
                 *(
                     f1(x)
                     for a in ("cvae_mbpo", "cvae_no_adapt")
@@ -680,7 +723,11 @@ def _claim_d() -> list:
 # ---------------------------------------------------------------------------------------------
 # Claim (e)
 
-TRAJECTORIES = ("reacher_trajectories", "reacher_trajectories_seeds12", "reacher_trajectories_seeds34")
+TRAJECTORIES = (
+    "reacher_trajectories",
+    "reacher_trajectories_seeds12",
+    "reacher_trajectories_seeds34",
+)
 #: The checkpoints every seed kept (seed 0 also kept 7,000 and 7,500).
 CHECKPOINTS = (5500, 6000, 6500)
 
@@ -719,8 +766,15 @@ def _radius_cm(f: Files) -> str:
 def _claim_e() -> list:
     def verdict(f):
         (a, n), (b, m) = _totals(f, "cvae_mbpo"), _totals(f, "mbpo")
-        return [integer(len(_within(f)["cvae_mbpo"])), _radius_cm(f), integer(a), integer(n),
-                integer(b), integer(m), f2(_fisher(f))]
+        return [
+            integer(len(_within(f)["cvae_mbpo"])),
+            _radius_cm(f),
+            integer(a),
+            integer(n),
+            integer(b),
+            integer(m),
+            f2(_fisher(f)),
+        ]
 
     def better(f):
         runs = reacher(f)
@@ -916,8 +970,8 @@ def _range(values, fmt=f2) -> list[str]:
 
 def _calibration_quotes() -> list:
     task = "inverted_pendulum"
-    cvae_k1 = lambda f: _scores(f, task)["cvae"].loc[1]  # noqa: E731
-    late = lambda f: [k for k in _scores(f, task).index if k >= _flip(f, task)]  # noqa: E731
+    cvae_k1 = lambda f: _scores(f, task)["cvae"].loc[1]
+    late = lambda f: [k for k in _scores(f, task).index if k >= _flip(f, task)]
     return [
         Quote(
             BEYOND,
@@ -930,8 +984,10 @@ def _calibration_quotes() -> list:
                 *_range(cvae_k1(f)),
             ],
             why="k = 1: the step the sentence is about",
-            holds=lambda f: _best_model(f, task)[1] == "ensemble"
-            and _scores(f, task)["ensemble"].loc[1].idxmax() == "disagreement",
+            holds=lambda f: (
+                _best_model(f, task)[1] == "ensemble"
+                and _scores(f, task)["ensemble"].loc[1].idxmax() == "disagreement"
+            ),
         ),
         Quote(
             BEYOND,
@@ -954,11 +1010,13 @@ def _calibration_quotes() -> list:
             ],
             why="k = 3 and 4: the steps the sentence reads (that the disagreement is best there "
             "is tested)",
-            holds=lambda f: all(
-                _scores(f, task).loc[k].idxmax() == ("ensemble", "disagreement") for k in (3, 4)
-            )
-            and set(_scores(f, task)["cvae"].loc[late(f)].idxmax(axis=1))
-            <= {"latent_spread", "decoder_variance"},
+            holds=lambda f: (
+                all(
+                    _scores(f, task).loc[k].idxmax() == ("ensemble", "disagreement") for k in (3, 4)
+                )
+                and set(_scores(f, task)["cvae"].loc[late(f)].idxmax(axis=1))
+                <= {"latent_spread", "decoder_variance"}
+            ),
         ),
         Quote(
             BEYOND,
@@ -1204,11 +1262,17 @@ def _gating() -> list:
                 GIVEN,
                 GIVEN,
                 *_range(
-                    (100 * _costs(r(f)).loc[dv].kept_share_mean for r in (gated_ip, gated_reacher, gated_hopper)),
+                    (
+                        100 * _costs(r(f)).loc[dv].kept_share_mean
+                        for r in (gated_ip, gated_reacher, gated_hopper)
+                    ),
                     integer,
                 ),
                 *_range(
-                    (_costs(r(f)).loc[dv].mean_length_mean for r in (gated_ip, gated_reacher, gated_hopper)),
+                    (
+                        _costs(r(f)).loc[dv].mean_length_mean
+                        for r in (gated_ip, gated_reacher, gated_hopper)
+                    ),
                     f1,
                 ),
                 GIVEN,
@@ -1222,7 +1286,9 @@ def _gating() -> list:
             "416–441 s per run on Reacher and Hopper and 832 s on InvertedPendulum (19 rollout "
             "rounds, against 7 and 9), 13–21× the ungated k = 1 rollouts of the same task.",
             lambda f: [
-                *_range((_rollout_seconds(r(f), dv) for r in (gated_reacher, gated_hopper)), _seconds),
+                *_range(
+                    (_rollout_seconds(r(f), dv) for r in (gated_reacher, gated_hopper)), _seconds
+                ),
                 _seconds(_rollout_seconds(gated_ip(f), dv)),
                 integer(_rounds(gated_ip(f), dv)),
                 integer(_rounds(gated_reacher(f), dv)),
@@ -1330,7 +1396,9 @@ def _more_calibration_quotes() -> list:
             BEYOND,
             "is at chance on InvertedPendulum and Reacher** (AUROC 0.47–0.59 over all k)",
             lambda f: _range(
-                v for t in ("inverted_pendulum", "reacher") for v in auroc(f, t, "cvae", "latent_gjs")
+                v
+                for t in ("inverted_pendulum", "reacher")
+                for v in auroc(f, t, "cvae", "latent_gjs")
             ),
         ),
         Quote(
@@ -1340,13 +1408,19 @@ def _more_calibration_quotes() -> list:
             "squared error is 120× lower at k = 1 (0.00009 against 0.0102) and 260× at k = 10.",
             lambda f: [
                 run_steps(f, reacher, "ampo"),
-                sig(first(f, "reacher", "ensemble", "error_mean", 1)
-                    / first(f, "reacher", "cvae", "error_mean", 1), 2),
+                sig(
+                    first(f, "reacher", "ensemble", "error_mean", 1)
+                    / first(f, "reacher", "cvae", "error_mean", 1),
+                    2,
+                ),
                 GIVEN,
                 sig(first(f, "reacher", "cvae", "error_mean", 1), 1),
                 sig(first(f, "reacher", "ensemble", "error_mean", 1), 3),
-                sig(first(f, "reacher", "ensemble", "error_mean", 10)
-                    / first(f, "reacher", "cvae", "error_mean", 10), 2),
+                sig(
+                    first(f, "reacher", "ensemble", "error_mean", 10)
+                    / first(f, "reacher", "cvae", "error_mean", 10),
+                    2,
+                ),
                 GIVEN,
             ],
             why="k = 1 and 10: the steps compared",
@@ -1360,8 +1434,13 @@ def _more_calibration_quotes() -> list:
                 coverage(f, "reacher", "cvae", 1),
                 coverage(f, "reacher", "ensemble", 1),
                 GIVEN,
-                *_range((100 * first(f, "reacher", m, "coverage_1sigma", 10)
-                         for m in ("cvae", "ensemble")), integer),
+                *_range(
+                    (
+                        100 * first(f, "reacher", m, "coverage_1sigma", 10)
+                        for m in ("cvae", "ensemble")
+                    ),
+                    integer,
+                ),
             ],
             why="k = 1 and 10: the steps",
         ),
@@ -1380,7 +1459,9 @@ def _more_calibration_quotes() -> list:
                 *_range(auroc(f, "hopper", "ensemble", "aleatoric_variance")),
                 *_range(auroc(f, "hopper", "ensemble", "disagreement")),
             ],
-            holds=lambda f: (_scores(f, "hopper").idxmax(axis=1) == ("cvae", "decoder_variance")).all(),
+            holds=lambda f: (
+                _scores(f, "hopper").idxmax(axis=1) == ("cvae", "decoder_variance")
+            ).all(),
         ),
         Quote(
             BEYOND,
@@ -1389,12 +1470,18 @@ def _more_calibration_quotes() -> list:
             "error (0.071 against 0.060), ten steps ahead 1.8× (0.75 against 0.42).",
             lambda f: [
                 run_steps(f, gated_hopper, "cvae_mbpo"),
-                sig(first(f, "hopper", "cvae", "error_mean", 1)
-                    / first(f, "hopper", "ensemble", "error_mean", 1), 3),
+                sig(
+                    first(f, "hopper", "cvae", "error_mean", 1)
+                    / first(f, "hopper", "ensemble", "error_mean", 1),
+                    3,
+                ),
                 sig(first(f, "hopper", "cvae", "error_mean", 1), 2),
                 sig(first(f, "hopper", "ensemble", "error_mean", 1), 2),
-                sig(first(f, "hopper", "cvae", "error_mean", 10)
-                    / first(f, "hopper", "ensemble", "error_mean", 10), 2),
+                sig(
+                    first(f, "hopper", "cvae", "error_mean", 10)
+                    / first(f, "hopper", "ensemble", "error_mean", 10),
+                    2,
+                ),
                 sig(first(f, "hopper", "cvae", "error_mean", 10), 2),
                 sig(first(f, "hopper", "ensemble", "error_mean", 10), 2),
             ],
@@ -1476,9 +1563,7 @@ def _with_compiled(f: Files, ratio) -> str:
 
 
 def _training_range(f: Files) -> list[str]:
-    return _range(
-        v for r in _bench(f) for v in (_round(r), _round(r, True)) if v is not None
-    )
+    return _range(v for r in _bench(f) for v in (_round(r), _round(r, True)) if v is not None)
 
 
 def _rollout_range(f: Files) -> list[str]:
@@ -1510,13 +1595,16 @@ def _efficiency() -> list:
                 "a whole round to early stopping": [_with_compiled(f, _round), ""],
                 "one ELBO epoch": [_with_compiled(f, _epoch), ""],
                 "one rollout step, against the drawn member": [
-                    _abc(_rollout(r, "ensemble_sampled") for r in _bench(f)), ""
+                    _abc(_rollout(r, "ensemble_sampled") for r in _bench(f)),
+                    "",
                 ],
                 "one rollout step, against every member (MBPO's code)": [
-                    _abc((_rollout(r, "ensemble_all") for r in _bench(f)), f1), ""
+                    _abc((_rollout(r, "ensemble_all") for r in _bench(f)), f1),
+                    "",
                 ],
                 "test one-step MSE, next state": [
-                    _abc(_mse(r, "one_step_mse") for r in _bench(f)), ""
+                    _abc(_mse(r, "one_step_mse") for r in _bench(f)),
+                    "",
                 ],
                 "test one-step MSE, reward": [_abc(_mse(r, "reward_mse") for r in _bench(f)), ""],
             },
@@ -1575,7 +1663,10 @@ def _gate_cost() -> list:
             "`latent_gjs` 0.67× (its 28 pairwise divergences are the dear part) and "
             "`prior_variance` 0.07× (no decoding).",
             lambda f: [
-                *(alone(f, s) for s in ("decoder_variance", "latent_spread", "encoder_kl", "latent_gjs")),
+                *(
+                    alone(f, s)
+                    for s in ("decoder_variance", "latent_spread", "encoder_kl", "latent_gjs")
+                ),
                 integer(math.comb(f.json(GATE_COST)["draws"], 2)),
                 alone(f, "prior_variance"),
             ],
