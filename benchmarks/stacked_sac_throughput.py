@@ -6,6 +6,7 @@ of random transitions, 1 torch thread. For each precision (fp32, bf16 autocast) 
     updater          today's SACUpdater(compile=False), one seed per call
     updater_compile  SACUpdater(compile=True) (with --compile; inductor)
     stacked_S        StackedSACUpdater over S seeds, one batched call updates all S
+    stacked_compile_S  the same with compile=True (with --compile)
 
 Each variant is timed over ``--steps`` calls per repeat, interleaved over ``--repeats`` (every
 variant sees the same machine load), after ``--warmup`` calls; the rate is seed-updates/s
@@ -69,13 +70,17 @@ def variants_for(args: argparse.Namespace, precision: str) -> dict[str, tuple[Ca
         compiled = make_updater(0, cells, compile=True)
         out["updater_compile"] = (under_precision(lambda k: compiled.update(batches[k % 4])), 1)
     for s in args.seeds:
-        stacked = StackedSACUpdater([make_updater(i, cells) for i in range(s)])
         seed_batches = [batches[4 * i: 4 * i + 4] for i in range(s)]
+        for name, compile in (("stacked", False), ("stacked_compile", True)):
+            if compile and not args.compile:
+                continue
+            stacked = StackedSACUpdater([make_updater(i, cells) for i in range(s)],
+                                        compile=compile)
 
-        def update(k: int, stacked=stacked, seed_batches=seed_batches) -> None:
-            stacked.update([b[k % 4] for b in seed_batches])
+            def update(k: int, stacked=stacked, seed_batches=seed_batches) -> None:
+                stacked.update([b[k % 4] for b in seed_batches])
 
-        out[f"stacked_{s}"] = (under_precision(update), s)
+            out[f"{name}_{s}"] = (under_precision(update), s)
     return out
 
 
@@ -98,9 +103,12 @@ def main() -> None:
     for precision in args.precisions:
         for name, item in variants_for(args, precision).items():
             variants[f"{precision}/{name}"] = item
+    compile_s = {}
     for name, (fn, _) in variants.items():  # warm-up (compiles the compiled variants)
+        start = time.perf_counter()
         for _ in range(args.warmup):
             fn()
+        compile_s[name] = round(time.perf_counter() - start, 1)
     wall: dict[str, list[float]] = {name: [] for name in variants}
     cpu: dict[str, list[float]] = {name: [] for name in variants}
     for _ in range(args.repeats):  # interleaved
@@ -141,6 +149,7 @@ def main() -> None:
             "machine": machine_info(),
             "command": command_line(),
             "results": results,
+            "warmup_s": compile_s,  # the compiled variants' compilation is in their warm-up
         },
         args.out,
     )

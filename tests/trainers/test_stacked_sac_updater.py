@@ -298,6 +298,19 @@ class TestPrecisionAndState:
         assert torch.equal(next(iter(stacked.target_params.values()))[0],
                            next(iter(loss.target_qvalue_network_params.values(True, True))))
 
+    def test_compiled_loss_matches_eager(self):
+        # aot_eager: dynamo and AOTAutograd trace the stacked loss, no C++ compiler needed
+        eager = StackedSACUpdater([make_updater(0), make_updater(1)])
+        compiled = StackedSACUpdater([make_updater(0), make_updater(1)],
+                                     compile={"backend": "aot_eager"})
+        for step, batches in enumerate(data(2, 2)):
+            noise = noise_for(eager, step, 2)
+            eager.update([b.clone() for b in batches], noise=noise)
+            compiled.update([b.clone() for b in batches], noise=noise)
+        assert compiled.compiled
+        for a, b in zip(eager.state_dict(), compiled.state_dict()):
+            assert_same_state(a, b)
+
     def test_drop_loss_cache_fails_loudly(self):
         with pytest.raises(RuntimeError, match="_erase_cache"):
             _drop_loss_cache(nn.Module())

@@ -16,6 +16,7 @@ from torchrl_cvae.objectives.functional import (
     sac_critic_loss,
     sac_td0_target,
 )
+from torchrl_cvae.trainers.compiled_call import CompiledCall
 from torchrl_cvae.trainers.sac_updater import SACUpdater, _stacked_mlp_plan
 from torchrl_cvae.trainers.stacked_adam import StackedAdam
 from torchrl_cvae.trainers.stacked_networks import (
@@ -58,8 +59,9 @@ class StackedSACUpdater:
     """S :class:`~torchrl_cvae.trainers.SACUpdater` s updated as one batched computation.
 
     Soft Actor-Critic (Haarnoja et al. 2018, "Soft Actor-Critic Algorithms and Applications",
-    arXiv:1812.05905) with seeds as a batch dim, the way PureJaxRL (Lu et al. 2022, "Discovered
-    Policy Optimisation") trains many seeds at once: per seed the semantics of ``SACUpdater``
+    arXiv:1812.05905) with seeds as a batch dim, as PureJaxRL (C. Lu et al.,
+    github.com/luchris429/purejaxrl; "Discovered Policy Optimisation", NeurIPS 2022) vmaps whole
+    training runs over seeds: per seed the semantics of ``SACUpdater``
     (SAC v2, twin critics with delayed targets, TD(0), a learned temperature, the non-finite
     guard, Polyak), computed for all seeds with one ``baddbmm`` per layer.
 
@@ -72,7 +74,11 @@ class StackedSACUpdater:
     actions) inside the seed's random-stream context, so that seed ``i`` consumes its stream as a
     run of its own does. The optimiser is :class:`~torchrl_cvae.trainers.stacked_adam.StackedAdam`
     (torch's Adam kernel on the stepped seeds' rows, a step count per seed). Seed losses share no
-    tensor, so seed ``i``'s gradient wrt seed ``j``'s parameters is exactly zero.
+    tensor, so seed ``i``'s gradient wrt seed ``j``'s parameters is exactly zero. Why not
+    ``torch.func.vmap`` over ``functional_call``: it costs Python time per call and compiles less
+    cleanly (``FusedCriticSACLoss``' notes); ``baddbmm`` over stacked weights is its fused-critic
+    plan with one more batch dim. Why not copies into stacked tensors per update: they cost a
+    pass over all weights each time, and the seeds' actors would lag behind.
 
     A seed that is inactive (``active[i]`` false) or whose loss or gradient is non-finite does not
     move: weights, targets, ``log_alpha``, Adam moments and step count. A skip is counted in that
@@ -87,6 +93,10 @@ class StackedSACUpdater:
         contexts: per seed, a callable returning the context manager of its random stream (e.g.
             ``lane.rng.active``): seed ``i``'s noise is drawn inside ``contexts[i]()``. Default:
             drawn from the current global stream, seed after seed.
+        compile: as ``SACUpdater``'s: ``True`` compiles the stacked loss (and its backward)
+            with inductor, a dict gives :func:`torch.compile` kwargs; an eager fallback with one
+            warning if compilation fails. The noise comes in as an input, so compiled and eager
+            draw the same numbers. Default: ``False``.
 
     Examples:
         >>> import torch
@@ -119,6 +129,7 @@ class StackedSACUpdater:
         updaters: Sequence[SACUpdater],
         *,
         contexts: Sequence[Callable[[], contextlib.AbstractContextManager]] | None = None,
+        compile: bool | dict[str, Any] = False,
     ) -> None:
         self.updaters = list(updaters)
         self._check_updaters()
@@ -142,6 +153,13 @@ class StackedSACUpdater:
         self.optimizer = StackedAdam(
             [{**h, "params": params} for h, params in zip(hyper, self._groups)], self.num_seeds)
         self._gather_optimizer_state()
+        self._loss_step = CompiledCall(self._losses, compile=compile, what="the stacked SAC loss",
+                                       fallback="the stacked SAC updates run eagerly")
+
+    @property
+    def compiled(self) -> bool:
+        """Whether the loss runs compiled (``False`` after falling back to eager)."""
+        return self._loss_step.compiled
 
     # -- construction --------------------------------------------------------------------------
 
@@ -160,14 +178,22 @@ class StackedSACUpdater:
             raise ValueError("StackedSACUpdater supports SACLoss without skip_done_states and "
                              "without alpha bounds, as SACUpdater builds it.")
 
+        for u in self.updaters:  # checked before anything is stacked: no half-done state
+            loss = u.loss_module
+            expected = [list(loss.actor_network_params.values(True, True)),
+                        list(loss.qvalue_network_params.values(True, True)), [loss.log_alpha]]
+            got = [g["params"] for g in u.optimizer.param_groups]
+            if [[id(p) for p in g] for g in got] != [[id(p) for p in g] for g in expected]:
+                raise ValueError("a SACUpdater's optimiser groups are not (actor, critics, "
+                                 "log_alpha) as SACUpdater builds them.")
+
         def signature(u: SACUpdater) -> tuple:
             loss = u.loss_module
             shapes = [(tuple(k), tuple(v.shape)) for k, v in loss.state_dict().items()]
             dist = loss.actor_network.module[-1].distribution_kwargs
             return (repr(loss.actor_network), repr(loss.qvalue_network), shapes, u.tau,
                     float(loss.value_estimator.gamma), loss.loss_function,
-                    float(loss.target_entropy), dist["low"].tolist(),
-                    dist["high"].tolist(),
+                    float(loss.target_entropy), dist["low"].tolist(), dist["high"].tolist(),
                     [{k: g.get(k) for k in _ADAM_KEYS} for g in u.optimizer.param_groups],
                     [len(g["params"]) for g in u.optimizer.param_groups])
 
@@ -209,12 +235,6 @@ class StackedSACUpdater:
         self._groups = [list(self.actor_params.values()), list(self.critic_params.values()),
                         [self.log_alpha]]
         for u, loss in zip(self.updaters, losses):
-            expected = [list(loss.actor_network_params.values(True, True)),
-                        list(loss.qvalue_network_params.values(True, True)), [loss.log_alpha]]
-            got = [g["params"] for g in u.optimizer.param_groups]
-            if [[id(p) for p in g] for g in got] != [[id(p) for p in g] for g in expected]:
-                raise ValueError("a SACUpdater's optimiser groups are not (actor, critics, "
-                                 "log_alpha) as SACUpdater builds them.")
             # GuardedUpdater's Polyak lists are .data aliases taken at its construction: renew
             # them (and torchrl's cached aliases) so the updater's own view stays the live one
             u._online = [p.data for p in loss.qvalue_network_params.values(True, True)]
@@ -265,7 +285,12 @@ class StackedSACUpdater:
         Returns a ``[S]`` TensorDict: ``loss_actor``, ``loss_qvalue``, ``loss_alpha`` (each
         seed's mean over its batch), ``alpha``, ``entropy`` and ``td_error [S, B]``.
         """
-        data = self._stack_batches(batches)
+        names = ("loss_actor", "loss_qvalue", "loss_alpha", "alpha", "entropy", "td_error")
+        out = self._loss_step(self._stack_batches(batches), noise)
+        return TensorDict(dict(zip(names, out)), batch_size=[self.num_seeds])
+
+    def _losses(self, data: dict[str, torch.Tensor], noise: torch.Tensor) -> tuple:
+        # tensors in, tensors out: what torch.compile traces (the batches are stacked before)
         obs, next_obs = data["observation"], data["next_observation"]
         alpha = self.log_alpha.detach().exp()
         with torch.no_grad():
@@ -283,15 +308,9 @@ class StackedSACUpdater:
         detached = {k: v.detach() for k, v in self.critic_params.items()}
         q_pi = stacked_critics(self._critic_in_keys, self._critic_layers, detached,
                                {"observation": obs, "action": action})
-        return TensorDict(
-            loss_actor=sac_actor_loss(q_pi, log_prob, alpha),
-            loss_qvalue=loss_qvalue,
-            loss_alpha=sac_alpha_loss(self.log_alpha, log_prob.detach(), self._target_entropy),
-            alpha=alpha,
-            entropy=-log_prob.detach().mean(-1),
-            td_error=td_error,
-            batch_size=[self.num_seeds],
-        )
+        loss_alpha = sac_alpha_loss(self.log_alpha, log_prob.detach(), self._target_entropy)
+        return (sac_actor_loss(q_pi, log_prob, alpha), loss_qvalue, loss_alpha, alpha,
+                -log_prob.detach().mean(-1), td_error)
 
     def _noise(self, batch_size: int, active: list[bool]) -> torch.Tensor:
         draws = []
