@@ -11,7 +11,9 @@ with messages that name the key and what is allowed.
 
 from __future__ import annotations
 
+import copy
 import re
+from collections.abc import Sequence
 from importlib import resources
 from typing import Any
 
@@ -21,10 +23,11 @@ from omegaconf.errors import ConfigKeyError, OmegaConfBaseException
 from torchrl_cvae.envs.tasks import TASKS
 from torchrl_cvae.pipeline.recipes import PART_REGISTRIES, WORLD_MODELS
 from torchrl_cvae.pipeline.registry import ConfigError
+from torchrl_cvae.pipeline.run_dir import _flat
 from torchrl_cvae.pipeline.schema import RunConfig, at_least, choice, layer_widths, positive
 from torchrl_cvae.utils.precision import PRECISIONS
 
-__all__ = ["ConfigError", "algorithm_names", "validate"]
+__all__ = ["ConfigError", "algorithm_names", "validate", "validate_lanes"]
 
 
 def algorithm_names() -> list[str]:
@@ -136,6 +139,8 @@ def _check_values(typed: DictConfig) -> None:
             f"variant={typed.variant!r} must be a short name of letters, digits and _.=- "
             "(it becomes part of the run's label in tables and figure legends)."
         )
+    if typed.seeds is not None:
+        _check_seeds(typed)
     choice("logger.backend", typed.logger.backend, {"csv", "wandb"})
     choice("logger.mode", typed.logger.mode, {"online", "offline"})
     at_least(
@@ -215,3 +220,83 @@ def _check_gate_signal(typed: DictConfig) -> None:
         gate.signal = model.info["default_gate_signal"]
     choice("gate.signal", gate.signal, set(model.info["uncertainty_signals"]))
     at_least(typed, 2, "gate.draws")
+
+
+# ------------------------------------------------------------------------ seeds in one process
+
+
+def _check_seeds(typed: DictConfig) -> None:
+    seeds = list(typed.seeds)
+    if not seeds:
+        raise ConfigError(
+            "seeds=[] is empty: give one seed or more (seeds=[0,1,2]), or seeds=null for one run "
+            "of seed."
+        )
+    twice = sorted({s for s in seeds if seeds.count(s) > 1})
+    if twice:
+        raise ConfigError(f"seeds={seeds} names {twice} more than once; each seed runs once.")
+    if min(seeds) < 0:
+        raise ConfigError(f"seeds={seeds}: every seed must be >= 0.")
+    if typed.logger.backend == "wandb" and len(seeds) > 1:
+        raise ConfigError(
+            f"logger=wandb with seeds={seeds}: W&B keeps one run per process; use logger=csv, "
+            "or one process per seed (-m seed=...)."
+        )
+
+
+def _override_keys(overrides: Sequence[str]) -> set[str]:
+    # "seed=3", "+seed=3", "++seed=3" -> "seed"; "~seed" -> "seed"
+    return {o.split("=", 1)[0].lstrip("+~") for o in overrides}
+
+
+def validate_lanes(
+    cfg: DictConfig, *, algorithm_choice: str | None = None, overrides: Sequence[str] = ()
+) -> list[DictConfig]:
+    """The validated config of each run the composed ``cfg`` asks for: ``[validate(cfg)]``, or
+    with ``seeds=[...]`` one per seed, each the config of that seed's single run (``seed`` set
+    to it, ``seeds=null``, and ``run_dir``, which interpolates ``${seed}``, resolved with it).
+
+    ``cfg`` is the composed, unresolved config (``run_dir`` still holds ``${seed}``).
+    ``overrides`` are the command line's (Hydra's task overrides): ``seed=`` beside ``seeds=``
+    is a conflict. Without them (from Python), ``seeds`` wins and ``seed`` is not used.
+    """
+    typed = validate(cfg, algorithm_choice=algorithm_choice)
+    if typed.seeds is None:
+        return [typed]
+    if "seed" in _override_keys(overrides):
+        raise ConfigError(
+            f"seed={typed.seed} and seeds={list(typed.seeds)} both given: seed names one run, "
+            "seeds the runs stacked in one process; give one of them."
+        )
+    lanes = []
+    for seed in typed.seeds:
+        lane = copy.deepcopy(cfg)
+        OmegaConf.set_readonly(lane, False)
+        lane.seed, lane.seeds = seed, None
+        lanes.append(validate(lane, algorithm_choice=algorithm_choice))
+    run_dirs = [lane.run_dir for lane in lanes]
+    if len(set(run_dirs)) < len(run_dirs):
+        same = sorted({d for d in run_dirs if run_dirs.count(d) > 1})
+        raise ConfigError(
+            f"run_dir={same[0]} is the folder of more than one of seeds={list(typed.seeds)}: put "
+            "${seed} in run_dir (the default is runs/${task.name}/${algorithm.name}/seed${seed})."
+        )
+    return lanes
+
+
+def check_lanes_agree(cfgs: Sequence[DictConfig]) -> None:
+    """The lanes of one process advance in lockstep: their configs may differ in ``seed`` and
+    ``run_dir`` only (what :func:`validate_lanes` gives)."""
+    flat = [_flat(OmegaConf.to_container(c, resolve=True)) for c in cfgs]
+    for other in flat[1:]:
+        changed = sorted(
+            k
+            for k in set(flat[0]) | set(other)
+            if k not in ("seed", "run_dir") and flat[0].get(k) != other.get(k)
+        )
+        if changed:
+            raise ConfigError(
+                f"the runs stacked in one process differ in {changed}: they may differ in seed "
+                "and run_dir only (validate_lanes gives such configs)."
+            )
+

@@ -65,6 +65,10 @@ class PhaseTimer:
         finally:
             self.seconds[phase] += time.perf_counter() - start
 
+    def add(self, phase: str, seconds: float) -> None:
+        """``seconds`` more for ``phase``: a lane's share of a phase that ran for several."""
+        self.seconds[phase] += seconds
+
     def pop(self) -> dict[str, float]:
         out = {f"time/{k}": v for k, v in self.seconds.items()}
         self.seconds = defaultdict(float)

@@ -18,8 +18,8 @@ import signal
 import socket
 import threading
 import time
-from collections.abc import Iterator
-from contextlib import contextmanager
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager, nullcontext
 from dataclasses import dataclass
 from typing import Any
 
@@ -30,7 +30,15 @@ from torchrl_cvae.utils import CorruptCheckpointError, load_checkpoint
 
 #: Keys a resumed run may change: where the folder is, how far to go, what it shows and keeps.
 RESUMABLE_KEYS = frozenset(
-    {"resume", "total_frames", "progress", "run_dir", "threads", "keep_checkpoints_at"}
+    {
+        "resume",
+        "total_frames",
+        "progress",
+        "run_dir",
+        "threads",
+        "keep_checkpoints_at",
+        "stack_updates",
+    }
 )
 #: Keys (dotted paths) added to the config after runs were saved, with the value that means "as
 #: before": a saved run without the key resumes (and loads for figures) as if it had had it.
@@ -39,11 +47,18 @@ ADDED_KEYS: dict[str, Any] = {
     "model.compile": False,
     "gate": None,
     "precision": "fp32",
+    "seeds": None,
+    "stack_updates": True,
 }
 
 
 class RunError(RuntimeError):
     """A run that cannot start or go on; the message names the file or key and what to do."""
+
+
+class LanesFailed(RunError):
+    """Some of the runs stacked in one process failed (each alone, the others went on); each
+    failed run's ``status.json`` holds its error."""
 
 
 @dataclass(frozen=True)
@@ -99,6 +114,19 @@ def prepare_run_dir(cfg: DictConfig) -> RunStart:
     whose ``status.json`` says it finished at ``total_frames`` or beyond, and starts anew where
     there is nothing to resume (a folder killed before its first checkpoint is started over).
     """
+    return write_start(cfg, check_run_dir(cfg))
+
+
+def write_start(cfg: DictConfig, start: RunStart) -> RunStart:
+    """The folder of a checked ``start`` made, with ``config.yaml`` (nothing for a finished run
+    that ``resume=auto`` skips)."""
+    return start if start.finished else _write_start(cfg, start)
+
+
+def check_run_dir(cfg: DictConfig) -> RunStart:
+    """What :func:`prepare_run_dir` decides, without writing ``config.yaml``: for several runs
+    in one process, all checked before any is written. (``resume=auto`` removes the files of a
+    run killed before its first checkpoint here: it starts over.)"""
     files = RunFiles(cfg.run_dir)
     _check_folder_path(files.run_dir)
     if cfg.resume == "auto":
@@ -107,14 +135,14 @@ def prepare_run_dir(cfg: DictConfig) -> RunStart:
             for stale in (files.metrics, files.status, files.provenance):
                 if os.path.isfile(stale):
                     os.remove(stale)
-            return _write_start(cfg, RunStart(files, resume=False))
+            return RunStart(files, resume=False)
         check_resume_config(load_saved_config(files.config), cfg)
         status = read_status(files.status) or {}
         done = status.get("state") == "finished" and status.get("env_steps", 0) >= cfg.total_frames
         if done:
             return RunStart(files, resume=True, finished=True)
         checkpoint = load_run_checkpoint(files.checkpoint)  # a refusal writes nothing
-        return _write_start(cfg, RunStart(files, resume=True, checkpoint=checkpoint))
+        return RunStart(files, resume=True, checkpoint=checkpoint)
     if cfg.resume:
         if not os.path.isfile(files.checkpoint):  # never run there, or killed before epoch 1
             raise RunError(
@@ -124,7 +152,7 @@ def prepare_run_dir(cfg: DictConfig) -> RunStart:
             )
         check_resume_config(load_saved_config(files.config), cfg)
         checkpoint = load_run_checkpoint(files.checkpoint)  # a refusal writes nothing
-        return _write_start(cfg, RunStart(files, resume=True, checkpoint=checkpoint))
+        return RunStart(files, resume=True, checkpoint=checkpoint)
     if os.path.exists(files.checkpoint):
         raise RunError(
             f"{files.run_dir} already holds a run (checkpoint.pt); pass resume=true to continue it "
@@ -136,7 +164,7 @@ def prepare_run_dir(cfg: DictConfig) -> RunStart:
             f"{files.run_dir} holds the metrics of a run that stopped before its first checkpoint, "
             "so there is nothing to resume; delete it or choose another run_dir."
         )
-    return _write_start(cfg, RunStart(files, resume=False))
+    return RunStart(files, resume=False)
 
 
 def _write_start(cfg: DictConfig, start: RunStart) -> RunStart:
@@ -198,8 +226,13 @@ class RunStatus:
             pid=os.getpid(),
         )
         self.env_steps = 0
-        self.terminated_by: str | None = None  # set by recorded()'s SIGTERM handler
+        self.terminated_by: str | None = None  # set by stop_on_sigterm()'s handler
         self._deferring = 0
+
+    @property
+    def deferring(self) -> bool:
+        """Whether a :meth:`deferred_stop` block is under way."""
+        return self._deferring > 0
 
     def raise_if_terminated(self) -> None:
         if self.terminated_by is not None:
@@ -238,45 +271,62 @@ class Terminated(BaseException):
 
 
 @contextmanager
-def recorded(status: RunStatus) -> Iterator[RunStatus]:
-    """``running`` on entry; ``finished`` on a clean exit; ``failed`` with the error's first line
-    if anything raises. SIGTERM raises :class:`Terminated` at once, from the handler, wherever the
-    run is, except inside :meth:`RunStatus.deferred_stop` (then at the block's end): a cluster
-    sends SIGKILL soon after SIGTERM (SLURM's default: 30 s), and a model-training round can take
-    minutes. Stopping mid-phase loses nothing: a resume redoes everything after the last
-    checkpoint. A SIGKILL leaves ``running``: the sweep status then finds the pid gone.
-    """
+def stop_on_sigterm(statuses: Sequence[RunStatus]) -> Iterator[None]:
+    """SIGTERM raises :class:`Terminated` at once, from the handler, wherever the runs of
+    ``statuses`` are (one, or the seeds stacked in one process: a signal stops them all), except
+    while one of them is inside :meth:`RunStatus.deferred_stop` (then at that block's end): a
+    cluster sends SIGKILL soon after SIGTERM (SLURM's default: 30 s), and a model-training round
+    can take minutes. Stopping mid-phase loses nothing: a resume redoes everything after the last
+    checkpoint."""
+    pid = os.getpid()
 
     def note(signum: int, frame: object) -> None:
-        if os.getpid() != status.info["pid"]:  # a forked worker (a collector's): just end
+        if os.getpid() != pid:  # a forked worker (a collector's): just end
             signal.signal(signum, signal.SIG_DFL)
             os.kill(os.getpid(), signum)
             return
-        status.stop(signal.Signals(signum).name)
+        name = signal.Signals(signum).name
+        for status in statuses:
+            status.terminated_by = name
+        if not any(status.deferring for status in statuses):
+            raise Terminated(f"stopped by {name}")
 
     in_main = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGTERM, note) if in_main else None
-    status.write("running")
     try:
-        yield status
-    except BaseException as err:
-        # Raised from the handler, Terminated can come out of library code as another error
-        # (a context manager's exit that fails on it): after a SIGTERM, the signal is the cause.
-        cause = (
-            err
-            if status.terminated_by is None
-            else Terminated(f"stopped by {status.terminated_by}")
-        )
-        try:
-            status.write("failed", error=f"{type(cause).__name__}: {cause}".splitlines()[0])
-        except OSError:  # a full disk cannot take the status either: the error still says why
-            pass
-        if cause is err:
-            raise
-        raise cause from err
+        yield
     finally:
         if in_main:
             signal.signal(signal.SIGTERM, previous)
+
+
+@contextmanager
+def recorded(status: RunStatus, *, signals: bool = True) -> Iterator[RunStatus]:
+    """``running`` on entry; ``finished`` on a clean exit; ``failed`` with the error's first line
+    if anything raises. With ``signals``, a SIGTERM stops the run (:func:`stop_on_sigterm`); runs
+    that share a process pass ``signals=False`` and share one handler instead. A SIGKILL leaves
+    ``running``: the sweep status then finds the pid gone.
+    """
+    with stop_on_sigterm([status]) if signals else nullcontext():
+        status.write("running")
+        try:
+            yield status
+        except BaseException as err:
+            # Raised from the handler, Terminated can come out of library code as another error
+            # (a context manager's exit that fails on it): after a SIGTERM, the signal is the
+            # cause.
+            cause = (
+                err
+                if status.terminated_by is None
+                else Terminated(f"stopped by {status.terminated_by}")
+            )
+            try:
+                status.write("failed", error=f"{type(cause).__name__}: {cause}".splitlines()[0])
+            except OSError:  # a full disk cannot take the status either: the error still says why
+                pass
+            if cause is err:
+                raise
+            raise cause from err
     status.write("finished")
 
 

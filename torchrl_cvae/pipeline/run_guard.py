@@ -49,11 +49,18 @@ class RunGuard:
         self.max_consecutive_nonfinite = cfg.max_consecutive_nonfinite
 
     @contextmanager
-    def running(self) -> Iterator[RunGuard]:
-        """``running`` on entry, ``finished`` or ``failed`` on exit (:func:`~.run_dir.recorded`),
-        with the library loggers writing to ``run.log``."""
-        with _library_logs_to(self.files.log), recorded(self.status):
-            yield self
+    def running(self, *, signals: bool = True) -> Iterator[RunGuard]:
+        """``running`` on entry, ``finished`` or ``failed`` on exit (:func:`~.run_dir.recorded`;
+        ``signals=False`` for runs that share a process and one SIGTERM handler), with the
+        library loggers writing to ``run.log``."""
+        with _library_logs_to(self.files.log) as self._log_handler:
+            with recorded(self.status, signals=signals):
+                yield self
+
+    def logs_here(self) -> contextlib.AbstractContextManager[None]:
+        """The library loggers writing to this run's ``run.log`` during the block (inside
+        :meth:`running`): for runs that share a process, each around its own work."""
+        return _routed_to(self._log_handler)
 
     def check_stop(self) -> None:
         """Stop here if a SIGTERM arrived that library code swallowed."""
@@ -110,11 +117,20 @@ class RunGuard:
 
 
 @contextmanager
-def _library_logs_to(path: str) -> Iterator[None]:
+def _library_logs_to(path: str) -> Iterator[logging.Handler]:
     # TorchRL logs INFO lines ("Initialized LazyTensorStorage ...") to the console through its own
     # handler; they would break into the progress bar. For the run, they go to run.log instead.
     handler = logging.FileHandler(path)
     handler.setFormatter(logging.Formatter("%(asctime)s [%(name)s][%(levelname)s] %(message)s"))
+    try:
+        with _routed_to(handler):
+            yield handler
+    finally:
+        handler.close()
+
+
+@contextmanager
+def _routed_to(handler: logging.Handler) -> Iterator[None]:
     saved = []
     for name in LIBRARY_LOGGERS:
         logger = logging.getLogger(name)
@@ -125,4 +141,3 @@ def _library_logs_to(path: str) -> Iterator[None]:
     finally:
         for logger, handlers, propagate in saved:
             logger.handlers, logger.propagate = handlers, propagate
-        handler.close()

@@ -156,6 +156,8 @@ class RunConfig:
     gate: Any = None  # typed by gate.name: recipes.GATES; None: ungated rollouts
     logger: LoggerConfig = MISSING
     seed: int = MISSING
+    seeds: list[int] | None = MISSING  # several seeds' runs stacked in one process
+    stack_updates: bool = MISSING
     device: str = MISSING
     total_frames: int = MISSING
     frames_per_batch: int = MISSING

@@ -111,10 +111,11 @@ def sweep_rows(sweep_dir: str) -> list[RunRow]:
     for job_file in sorted(job_files, key=by_number):
         with open(job_file) as f:
             job = json.load(f)
-        if job.get("error"):  # stopped before its run folder could say so
-            rows.append(RunRow(job.get("run_dir", "?"), "failed", error=job["error"]))
-        else:
-            rows.append(run_row(job["run_dir"]))
+        for run_dir in job.get("run_dirs", [job.get("run_dir", "?")]):
+            if job.get("error"):  # stopped before its run folder could say so
+                rows.append(RunRow(run_dir, "failed", error=job["error"]))
+            else:
+                rows.append(run_row(run_dir))
     return rows
 
 
@@ -143,12 +144,14 @@ def format_table(rows: list[RunRow]) -> str:
     return "\n".join(line.rstrip() for line in out)
 
 
-def write_job_file(run_dir: str, error: str | None = None) -> None:
-    """In a multirun, record this job's run folder for the sweep's table, with the error that
-    stopped it before the run could record one (a config error, a refused run folder)."""
+def write_job_file(run_dir: str | list[str], error: str | None = None) -> None:
+    """In a multirun, record this job's run folder (or folders: seeds stacked in one job) for
+    the sweep's table, with the error that stopped it before the run could record one (a config
+    error, a refused run folder)."""
+    run_dirs = [run_dir] if isinstance(run_dir, str) else list(run_dir)
     job_dir = HydraConfig.get().runtime.output_dir
     with open(os.path.join(job_dir, JOB_FILE), "w") as f:
-        json.dump({"run_dir": run_dir, "error": error}, f)
+        json.dump({"run_dir": run_dirs[0], "run_dirs": run_dirs, "error": error}, f)
 
 
 class SweepStatusCallback(Callback):

@@ -20,6 +20,12 @@ defaults:
   - override hydra/hydra_logging: none   # validation; Hydra writes nothing
 
 seed: 0
+seeds: null                   # [0,1,2]: these seeds' runs stacked in one process, each in its own
+                              #   run_dir (${seed} replaced by its seed) with a single run's files;
+                              #   seed is then not used (docs: Training, Seeds in one process)
+stack_updates: true           # with seeds: the policy updates of all seeds as one batched
+                              #   computation where the learner has one (SAC); false: each seed's
+                              #   in turn, bit for bit its single run's
 device: cpu                   # cpu | cuda | auto
 total_frames: 7500            # real env steps of the run (about 8.5 minutes on 2 CPU cores)
 frames_per_batch: 10          # env steps collected between two rounds of G updates each
