@@ -910,7 +910,12 @@ def _score(f, task, model, signal, k, column="auroc_worst10") -> float:
 
 def _scores(f, task, column="auroc_worst10") -> pd.DataFrame:
     """k x (model, signal)."""
-    return _calibration(f, task).pivot_table(index="k", columns=["model", "signal"], values=column)
+    return f.cached(
+        ("scores", task, column),
+        lambda: _calibration(f, task).pivot_table(
+            index="k", columns=["model", "signal"], values=column
+        ),
+    )
 
 
 def _calibration_table(task: str, section: str) -> Table:
@@ -1126,10 +1131,17 @@ def gated_hopper(f: Files) -> pd.DataFrame:
     return f.runs(f"{GATING}/runs/hopper")
 
 
+_COSTS: dict[int, tuple[pd.DataFrame, pd.DataFrame]] = {}
+
+
 def _costs(runs: pd.DataFrame) -> pd.DataFrame:
+    """:func:`aggregate.run_costs` of ``runs``, by algorithm (once per runs table)."""
     from torchrl_cvae.analysis.aggregate import run_costs
 
-    return run_costs(runs).set_index("algorithm")
+    cached = _COSTS.get(id(runs))
+    if cached is None or cached[0] is not runs:
+        cached = _COSTS[id(runs)] = (runs, run_costs(runs).set_index("algorithm"))
+    return cached[1]
 
 
 def _kept(runs, algorithm) -> list[str]:
