@@ -266,10 +266,15 @@ class StackedSACUpdater:
         params_td = TensorDict(loc=loc, scale=scale, batch_size=loc.shape[:-1])
         return self._actor_module.build_dist_from_params(params_td)
 
-    def _stack_batches(self, batches: Sequence[TensorDictBase]) -> dict[str, torch.Tensor]:
+    @staticmethod
+    def _batch_size(batches: Sequence[TensorDictBase]) -> int:
         sizes = {tuple(b.batch_size) for b in batches}
         if len(sizes) != 1 or len(next(iter(sizes))) != 1:
             raise ValueError(f"the batches must share one 1-D batch size, got {sorted(sizes)}.")
+        return next(iter(sizes))[0]
+
+    def _stack_batches(self, batches: Sequence[TensorDictBase]) -> dict[str, torch.Tensor]:
+        self._batch_size(batches)
 
         def get(key: Any) -> torch.Tensor:
             return torch.stack([b.get(key) for b in batches])
@@ -357,7 +362,7 @@ class StackedSACUpdater:
             return [None] * s
         filler = next(b for on, b in zip(active, batches) if on)  # computed, never stepped
         batches = [b if on else filler for on, b in zip(active, batches)]
-        batch_size = filler.batch_size[0] if filler.batch_dims == 1 else -1
+        batch_size = self._batch_size(batches)
         if noise is None:
             noise = self._noise(batch_size, active)
         elif noise.shape != (s, 2, batch_size, self.action_dim):
