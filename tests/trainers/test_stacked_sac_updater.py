@@ -270,6 +270,18 @@ class TestPrecisionAndState:
             assert_same_state(u.state_dict(), a)
             assert_same_state(u.state_dict(), b)
 
+    def test_one_seed_state_dict(self):
+        stacked = StackedSACUpdater([make_updater(0), make_updater(1)])
+        for step, batches in enumerate(data(2, 2)):
+            stacked.update(batches, noise=noise_for(stacked, step, 2))
+        states = stacked.state_dict()
+        assert_same_state(states[1], stacked.seed_state_dict(1))
+        other = StackedSACUpdater([make_updater(3), make_updater(4)])
+        other.load_seed_state_dict(1, states[1])
+        assert_same_state(states[1], other.seed_state_dict(1))
+        with pytest.raises(AssertionError):  # seed 0 kept its own (untrained) state
+            assert_same_state(states[0], other.seed_state_dict(0))
+
     def test_live_views_and_updaters_still_usable(self):
         # an updater that ran before stacking holds torchrl's cached critic aliases and
         # GuardedUpdater's Polyak aliases: after the stacking (and a sync) its own update must

@@ -241,9 +241,10 @@ class StackedSACUpdater:
             u._target = [loss.target_qvalue_network_params.get(k).data for k in keys]
             _drop_loss_cache(loss)
 
-    def _gather_optimizer_state(self) -> None:
+    def _gather_optimizer_state(self, seeds: Sequence[int] | None = None) -> None:
         """Each seed's Adam moments and step counts into the stacked optimiser."""
-        for i, u in enumerate(self.updaters):
+        for i in range(self.num_seeds) if seeds is None else seeds:
+            u = self.updaters[i]
             for g, group in enumerate(u.optimizer.param_groups):
                 state = self.optimizer.state[g]
                 for k, p in enumerate(group["params"]):
@@ -407,11 +408,12 @@ class StackedSACUpdater:
 
     # -- state ---------------------------------------------------------------------------------
 
-    def sync_to_updaters(self) -> None:
-        """Write the stacked Adam state (moments and step counts) into each seed's
-        ``SACUpdater.optimizer``, in torch's own format. Weights, targets and counters are
-        always live in the updaters; only the optimiser state needs this."""
-        for i, u in enumerate(self.updaters):
+    def sync_to_updaters(self, seeds: Sequence[int] | None = None) -> None:
+        """Write the stacked Adam state (moments and step counts) into each seed's (or the
+        ``seeds``') ``SACUpdater.optimizer``, in torch's own format. Weights, targets and
+        counters are always live in the updaters; only the optimiser state needs this."""
+        for i in range(self.num_seeds) if seeds is None else seeds:
+            u = self.updaters[i]
             for g, group in enumerate(u.optimizer.param_groups):
                 state = self.optimizer.state[g]
                 for k, p in enumerate(group["params"]):
@@ -428,6 +430,17 @@ class StackedSACUpdater:
         their own (copies, not views of the stacked storage)."""
         self.sync_to_updaters()
         return [_cloned(u.state_dict()) for u in self.updaters]
+
+    def seed_state_dict(self, seed: int) -> dict[str, Any]:
+        """``state_dict()[seed]``, without copying the other seeds' state."""
+        self.sync_to_updaters([seed])
+        return _cloned(self.updaters[seed].state_dict())
+
+    def load_seed_state_dict(self, seed: int, state_dict: dict[str, Any]) -> None:
+        """Load one seed's state (a single run's ``SACUpdater.state_dict()`` too)."""
+        self.updaters[seed].load_state_dict(state_dict)  # in place, into the stacked rows
+        self._adam_hyper_parameters()  # the seeds' Adam settings must still agree
+        self._gather_optimizer_state([seed])
 
     def load_state_dict(self, state_dicts: Sequence[dict[str, Any]]) -> None:
         """Load per seed what :meth:`state_dict` (or a single ``SACUpdater``) returned."""
