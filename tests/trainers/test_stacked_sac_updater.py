@@ -20,7 +20,7 @@ from torchrl.data import Bounded
 from torchrl_cvae.modules import make_sac_actor, make_sac_qvalue
 from torchrl_cvae.trainers import SACUpdater, StackedSACUpdater
 from torchrl_cvae.trainers.stacked_adam import StackedAdam
-from torchrl_cvae.trainers.stacked_sac_updater import _drop_loss_cache
+from torchrl_cvae.trainers.stacked_checks import drop_loss_cache
 from torchrl_cvae.utils import autocast
 
 OBS, ACT, B = 5, 2, 16
@@ -325,7 +325,7 @@ class TestPrecisionAndState:
 
     def test_drop_loss_cache_fails_loudly(self):
         with pytest.raises(RuntimeError, match="_erase_cache"):
-            _drop_loss_cache(nn.Module())
+            drop_loss_cache(nn.Module())
 
 
 class TestErrors:

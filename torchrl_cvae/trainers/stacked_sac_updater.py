@@ -8,7 +8,6 @@ from typing import Any
 
 import torch
 from tensordict import TensorDict, TensorDictBase
-from torch import nn
 
 from torchrl_cvae.objectives.functional import (
     sac_actor_loss,
@@ -19,6 +18,7 @@ from torchrl_cvae.objectives.functional import (
 from torchrl_cvae.trainers.compiled_call import CompiledCall
 from torchrl_cvae.trainers.sac_updater import SACUpdater, _stacked_mlp_plan
 from torchrl_cvae.trainers.stacked_adam import StackedAdam
+from torchrl_cvae.trainers.stacked_checks import ADAM_KEYS, check_stackable, drop_loss_cache
 from torchrl_cvae.trainers.stacked_networks import (
     actor_head_layers,
     rsample_with_noise,
@@ -27,10 +27,6 @@ from torchrl_cvae.trainers.stacked_networks import (
 )
 
 __all__ = ["StackedSACUpdater"]
-
-_ADAM_KEYS = ("lr", "betas", "eps", "weight_decay", "amsgrad", "maximize", "foreach", "fused",
-              "capturable", "differentiable", "decoupled_weight_decay")
-
 
 def _cloned(value: Any) -> Any:
     """``value`` with every tensor cloned: views of the stacked storage would make
@@ -42,17 +38,6 @@ def _cloned(value: Any) -> Any:
     if isinstance(value, (list, tuple)):
         return type(value)(_cloned(v) for v in value)
     return value
-
-
-def _drop_loss_cache(loss: nn.Module) -> None:
-    """Drop what torchrl's loss cached from its parameters (its detached critic weights): once a
-    parameter's ``.data`` points into the stacked storage, a cached detached alias would read the
-    old storage. torchrl's private ``LossModule._erase_cache``; fails loudly if it goes."""
-    erase = getattr(loss, "_erase_cache", None)
-    if erase is None:
-        raise RuntimeError("torchrl's LossModule._erase_cache is gone: StackedSACUpdater cannot "
-                           "drop the loss' cached parameter aliases; update _drop_loss_cache.")
-    erase()
 
 
 class StackedSACUpdater:
@@ -132,7 +117,7 @@ class StackedSACUpdater:
         compile: bool | dict[str, Any] = False,
     ) -> None:
         self.updaters = list(updaters)
-        self._check_updaters()
+        check_stackable(self.updaters)
         self.num_seeds = len(self.updaters)
         if contexts is not None and len(contexts) != self.num_seeds:
             raise ValueError(f"got {len(contexts)} contexts for {self.num_seeds} updaters.")
@@ -163,48 +148,8 @@ class StackedSACUpdater:
 
     # -- construction --------------------------------------------------------------------------
 
-    def _check_updaters(self) -> None:
-        if not self.updaters:
-            raise ValueError("StackedSACUpdater needs at least one SACUpdater.")
-        if any(not isinstance(u, SACUpdater) for u in self.updaters):
-            raise ValueError("StackedSACUpdater stacks SACUpdaters only, got "
-                             f"{sorted({type(u).__name__ for u in self.updaters})}.")
-        if len({id(u) for u in self.updaters}) != len(self.updaters):
-            raise ValueError("the same SACUpdater appears twice: each seed needs its own.")
-        ref = self.updaters[0].loss_module
-        if _stacked_mlp_plan(ref.qvalue_network) is None:
-            raise ValueError("StackedSACUpdater needs plain MLP critics (make_sac_qvalue).")
-        if ref.skip_done_states or ref.min_log_alpha is not None or ref.max_log_alpha is not None:
-            raise ValueError("StackedSACUpdater supports SACLoss without skip_done_states and "
-                             "without alpha bounds, as SACUpdater builds it.")
-
-        for u in self.updaters:  # checked before anything is stacked: no half-done state
-            loss = u.loss_module
-            expected = [list(loss.actor_network_params.values(True, True)),
-                        list(loss.qvalue_network_params.values(True, True)), [loss.log_alpha]]
-            got = [g["params"] for g in u.optimizer.param_groups]
-            if [[id(p) for p in g] for g in got] != [[id(p) for p in g] for g in expected]:
-                raise ValueError("a SACUpdater's optimiser groups are not (actor, critics, "
-                                 "log_alpha) as SACUpdater builds them.")
-
-        def signature(u: SACUpdater) -> tuple:
-            loss = u.loss_module
-            shapes = [(tuple(k), tuple(v.shape)) for k, v in loss.state_dict().items()]
-            dist = loss.actor_network.module[-1].distribution_kwargs
-            return (repr(loss.actor_network), repr(loss.qvalue_network), shapes, u.tau,
-                    float(loss.value_estimator.gamma), loss.loss_function,
-                    float(loss.target_entropy), dist["low"].tolist(), dist["high"].tolist(),
-                    [{k: g.get(k) for k in _ADAM_KEYS} for g in u.optimizer.param_groups],
-                    [len(g["params"]) for g in u.optimizer.param_groups])
-
-        first = signature(self.updaters[0])
-        for i, u in enumerate(self.updaters[1:], 1):
-            if signature(u) != first:
-                raise ValueError(f"SACUpdater {i} differs from SACUpdater 0 in architecture or "
-                                 "hyper-parameters: StackedSACUpdater needs them all the same.")
-
     def _adam_hyper_parameters(self) -> list[dict[str, Any]]:
-        hyper = [{k: g.get(k) for k in _ADAM_KEYS if k in g}
+        hyper = [{k: g.get(k) for k in ADAM_KEYS if k in g}
                  for g in self.updaters[0].optimizer.param_groups]
         for u in self.updaters[1:]:
             if [{k: g.get(k) for k in h} for h, g in zip(hyper, u.optimizer.param_groups)] != hyper:
@@ -239,7 +184,7 @@ class StackedSACUpdater:
             # them (and torchrl's cached aliases) so the updater's own view stays the live one
             u._online = [p.data for p in loss.qvalue_network_params.values(True, True)]
             u._target = [loss.target_qvalue_network_params.get(k).data for k in keys]
-            _drop_loss_cache(loss)
+            drop_loss_cache(loss)
 
     def _gather_optimizer_state(self, seeds: Sequence[int] | None = None) -> None:
         """Each seed's Adam moments and step counts into the stacked optimiser."""
