@@ -1824,15 +1824,17 @@ def _algorithm_pages() -> list:
 RECORDS = (IP, RE, SW, GATING)
 
 
-def _run_rows(f: Files, experiment: str, wall: bool) -> dict[str, list[str]]:
-    """Per run folder under ``runs/`` (``ampo/seed0``, ``hopper/cvae_mbpo/seed0``): its env
+def _run_rows(
+    f: Files, experiment: str, wall: bool, folder: str = "runs"
+) -> dict[str, list[str]]:
+    """Per run folder under ``folder`` (``ampo/seed0``, ``hopper/cvae_mbpo/seed0``): its env
     steps (the last evaluation of its ``metrics.csv``; a run stopped between checkpoints has a
     ``status.json`` of its last checkpoint), and with ``wall`` its wall time (the last
     ``wall_time`` of its ``metrics.csv``) and the time of its last status update (UTC)."""
     import datetime
 
     out = {}
-    runs = f.root / experiment / "runs"
+    runs = f.root / experiment / folder
     for status in sorted(runs.glob("**/status.json")):
         run = status.parent.relative_to(runs).as_posix()
         record = f.json(status.relative_to(f.root).as_posix())
@@ -1860,6 +1862,14 @@ def _records() -> list:
             ("| run | env steps | state | code |", False),
         )
         if header in (ROOT_PATH / experiment / "README.md").read_text()
+    ] + [
+        Table(
+            f"{RE}/README.md",
+            "| rerun (`runs_mbpo_seed4/`) | env steps | state | code |",
+            lambda f: _run_rows(f, RE, False, folder="runs_mbpo_seed4"),
+            "each rerun's metrics.csv",
+            why="MBPO seed 4's diagnosis reruns, kept apart from runs/; the state is a word",
+        )
     ]
 
 
