@@ -62,7 +62,7 @@ def test_each_seed_gets_the_config_of_its_single_run(tmp_path):
         (3, None, f"{tmp_path}/seed3"),
         (1, None, f"{tmp_path}/seed1"),
     ]
-    alone = single(f"{tmp_path}/seed1", 1, "algorithm=sac")
+    alone = single(f"{tmp_path}/seed1", 1, "algorithm=sac", "stack_updates=false")
     assert lanes[1] == alone  # the same config, key for key
     check_lanes_agree(lanes)
     (one,) = validate_lanes(compose_run_config(*SHORT, "seed=4"))  # no seeds: the single run
@@ -137,8 +137,8 @@ def test_stacked_updater_is_batched_where_one_is_registered(monkeypatch):
             return {"skipped": 0}
 
     class Batched:
-        def __init__(self, updaters):
-            self.updaters = updaters
+        def __init__(self, updaters, *, contexts):
+            self.updaters, self.contexts = updaters, contexts
 
     updaters = [Updater(), Updater()]
     contexts = [lambda: torch.no_grad()] * 2
