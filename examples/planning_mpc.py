@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import json
 import shlex
+import socket
 import sys
 import time
 from pathlib import Path
@@ -28,6 +29,7 @@ from torchrl.objectives.value import TDLambdaEstimator
 
 from torchrl_cvae import CVAEWorldModel, EnsembleWorldModel
 from torchrl_cvae.envs import get_task, get_termination_fn
+from torchrl_cvae.pipeline.provenance import git_commit, package_versions
 from torchrl_cvae.trainers import CVAEModelTrainer, EnsembleModelTrainer
 
 
@@ -149,6 +151,9 @@ def main(argv=None):
         "planning_calls": clock["calls"],
         "planning_seconds_per_step": clock["seconds"] / max(clock["calls"], 1),
         "torch_threads": torch.get_num_threads(),
+        "code": dict(zip(("commit", "dirty"), git_commit(str(Path(__file__).parent)))),
+        "versions": package_versions(),
+        "host": socket.gethostname(),
         "final_model_metrics": {k: float(v) for k, v in metrics.items()},
     }
     print(

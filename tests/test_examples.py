@@ -59,6 +59,7 @@ def test_planning_mpc_reports_returns_and_planning_cost(model, planner, task, tm
     # one planner call per planned real step (20), then one per step of the evaluation episode
     assert report["planning_calls"] > 20
     assert report["planning_seconds_per_step"] > 0
+    assert set(report["code"]) == {"commit", "dirty"} and report["versions"]["torchrl"]
     printed = capsys.readouterr().out
     assert "real steps    40" in printed and "s per real step" in printed
 

@@ -92,3 +92,16 @@ def test_no_machine_paths_in_committed_results():
     assert found.returncode == 1 and not found.stdout, (
         "absolute machine paths (record paths relative to the repository root):\n" + found.stdout
     )
+
+
+def test_json_reports_count_as_finished_runs_with_the_commit_of_their_code(tmp_path):
+    runs = tmp_path / "results" / "planning" / "runs" / "reacher" / "cvae"
+    runs.mkdir(parents=True)
+    (tmp_path / "results" / "planning" / "README.md").write_text("# Planning\n")
+    (runs / "seed0.json").write_text(json.dumps({"eval_returns": [1.0]}))  # older: no code
+    code = {"commit": "c" * 40, "dirty": True}
+    (runs / "seed1.json").write_text(json.dumps({"eval_returns": [1.0], "code": code}))
+    (runs / "seed1.log").write_text("console output, not a run\n")
+    (row,) = results_index.scan(tmp_path / "results")
+    assert (row.runs, row.finished, row.not_finished, row.no_status) == (2, 2, 0, 0)
+    assert row.commits == ["ccccccc+dirty"] and row.not_recorded == 1

@@ -10,7 +10,9 @@ one experiment, and the index has one row for each:
 * the folder's name, linking to its ``README.md``, and that README's first ``#`` heading (the
   question or claim the experiment tests);
 * its runs: every folder under it that holds a ``metrics.csv`` (``runs/<algorithm>/seed<k>/``,
-  or ``runs/<task>/<algorithm>/seed<k>/`` where an experiment spans tasks);
+  or ``runs/<task>/<algorithm>/seed<k>/`` where an experiment spans tasks), and every report of a
+  script that writes one JSON file per finished run (``runs/<task>/<model>/seed<k>.json``, as
+  ``examples/planning_mpc.py`` does; its commit is its ``code`` entry);
 * how many of them are finished and how many are not, by the ``state`` in each run's
   ``status.json`` (``finished``; anything else, such as ``running`` or ``failed``, is not), and
   how many have no ``status.json`` (runs older than that file);
@@ -44,9 +46,10 @@ experiment spans tasks), with the tables and curves in `aggregate/` and the figu
 
 This file is generated: `python -m torchrl_cvae.analysis.results_index` (or
 `torchrl-cvae-results-index`) from the repository root; `--check` fails if it is out of date.
-A run is a folder with a `metrics.csv`; finished and not finished count the `state` in its
-`status.json`; the commits come from its `provenance.jsonl` (runs older than that file count as
-not recorded, and their experiment's README names their code).
+A run is a folder with a `metrics.csv`, or a run's JSON report (`runs/**/seed<k>.json`, written
+when it finished); finished and not finished count the `state` in its `status.json`; the commits
+come from its `provenance.jsonl` or its report's `code` (runs older than those count as not
+recorded, and their experiment's README names their code).
 """
 
 COLUMNS = (
@@ -112,12 +115,18 @@ def first_heading(readme: Path) -> str:
 
 
 def find_runs(folder: Path) -> list[Path]:
-    """Every folder under ``folder`` that holds a ``metrics.csv``, sorted."""
-    return sorted(path.parent for path in folder.rglob("metrics.csv") if path.is_file())
+    """Every folder under ``folder`` that holds a ``metrics.csv``, and every JSON report of a run
+    (``seed<k>.json`` under ``runs/``), sorted."""
+    folders = [path.parent for path in folder.rglob("metrics.csv") if path.is_file()]
+    reports = [p for p in (folder / "runs").rglob("seed*.json") if p.is_file()]
+    return sorted(folders + reports)
 
 
 def run_state(run: Path) -> str | None:
-    """The ``state`` of the run's ``status.json``; None without one ("unreadable" if broken)."""
+    """The ``state`` of the run's ``status.json``; None without one ("unreadable" if broken). A
+    JSON report is written when its run finished."""
+    if run.suffix == ".json":
+        return "finished"
     status = run / "status.json"
     if not status.is_file():
         return None
@@ -128,7 +137,13 @@ def run_state(run: Path) -> str | None:
 
 
 def run_commits(run: Path) -> list[tuple[str, str]]:
-    """(time, short commit) of each start recorded in the run's ``provenance.jsonl``."""
+    """(time, short commit) of each start recorded in the run's ``provenance.jsonl`` (a JSON
+    report: its ``code``, timed by its file name, so that the order stays that of the files)."""
+    if run.suffix == ".json":
+        code = json.loads(run.read_text(encoding="utf-8")).get("code") or {}
+        if not code.get("commit"):
+            return []
+        return [(run.name, code["commit"][:7] + ("+dirty" if code.get("dirty") else ""))]
     provenance = run / "provenance.jsonl"
     if not provenance.is_file():
         return []

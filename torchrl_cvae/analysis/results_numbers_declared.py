@@ -15,6 +15,7 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
+from torchrl_cvae.analysis import results_numbers_planning
 from torchrl_cvae.analysis.aggregate import DEFAULT_THRESHOLDS, normalized_scores
 from torchrl_cvae.analysis.results_numbers import (
     GIVEN,
@@ -1819,8 +1820,9 @@ def _algorithm_pages() -> list:
 # ---------------------------------------------------------------------------------------------
 # The experiment records' run tables (results/<experiment>/README.md)
 
-#: The experiments whose record is checked; ``paper150_hopper`` and ``planning_mpc`` are still
-#: running (their tables follow the runs as they go) and are left to their own records.
+#: The experiments whose run table is checked; ``paper150_hopper`` is still running (its table
+#: follows the runs as they go); ``planning_mpc``'s tables are declared in
+#: :mod:`.results_numbers_planning`.
 RECORDS = (IP, RE, SW, GATING)
 
 
@@ -1893,6 +1895,7 @@ DECLARED: list = [
     *_records(),
     _verdict_table(INDEX, "| claim of the paper | verdict here | page |", True),
     _verdict_table(README, "| claim of the paper | verdict here |", False),
+    *results_numbers_planning.declared(),
 ]
 
 SCOPES: list[Scope] = [
@@ -1908,4 +1911,5 @@ SCOPES: list[Scope] = [
     *(Scope(f"{ALGORITHMS}/{a}.md", sections=("Results",), kinds=("tables",)) for a in SIX),
     Scope(f"{ALGORITHMS}/index.md", sections=("Results at a glance",), kinds=("tables",)),
     *(Scope(f"{e}/README.md", sections=("Runs",), kinds=("tables",)) for e in RECORDS),
+    *results_numbers_planning.scopes(),
 ]
