@@ -47,7 +47,7 @@ class SequentialUpdater:
     """The lanes' updaters one after another, each in its lane's context: per seed, the same
     numbers as a run of its own.
 
-    Example:
+    Examples:
         >>> import contextlib
         >>> class Counting:
         ...     def __init__(self): self.calls = 0
