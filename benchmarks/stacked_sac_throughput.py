@@ -29,25 +29,11 @@ from collections.abc import Callable
 
 import torch
 from _update_bench import random_batches
-from torchrl.data import Bounded
+from sac_update_throughput import ACT, OBS, make_updater  # the same SAC and sizes
 
 from torchrl_cvae.analysis.report import command_line, machine_info, write_json
-from torchrl_cvae.modules.sac_networks import make_sac_actor, make_sac_qvalue
-from torchrl_cvae.trainers import SACUpdater, StackedSACUpdater
+from torchrl_cvae.trainers import StackedSACUpdater
 from torchrl_cvae.utils import autocast
-
-OBS, ACT = 11, 3
-
-
-def make_updater(seed: int, cells: tuple[int, ...], compile: bool = False) -> SACUpdater:
-    torch.manual_seed(seed)
-    spec = Bounded(-1.0, 1.0, shape=(ACT,))
-    return SACUpdater(
-        make_sac_actor(OBS, spec, num_cells=cells),
-        make_sac_qvalue(OBS, ACT, num_cells=cells),
-        action_spec=spec,
-        compile=compile,
-    )
 
 
 def variants_for(args: argparse.Namespace, precision: str) -> dict[str, tuple[Callable, int]]:
@@ -64,17 +50,17 @@ def variants_for(args: argparse.Namespace, precision: str) -> dict[str, tuple[Ca
 
         return call
 
-    single = make_updater(0, cells)
+    single = make_updater(0, False, cells)
     out = {"updater": (under_precision(lambda k: single.update(batches[k % 4])), 1)}
     if args.compile:
-        compiled = make_updater(0, cells, compile=True)
+        compiled = make_updater(0, True, cells)
         out["updater_compile"] = (under_precision(lambda k: compiled.update(batches[k % 4])), 1)
     for s in args.seeds:
         seed_batches = [batches[4 * i: 4 * i + 4] for i in range(s)]
         for name, compile in (("stacked", False), ("stacked_compile", True)):
             if compile and not args.compile:
                 continue
-            stacked = StackedSACUpdater([make_updater(i, cells) for i in range(s)],
+            stacked = StackedSACUpdater([make_updater(i, False, cells) for i in range(s)],
                                         compile=compile)
 
             def update(k: int, stacked=stacked, seed_batches=seed_batches) -> None:

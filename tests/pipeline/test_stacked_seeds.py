@@ -9,10 +9,9 @@ import pandas as pd
 import pytest
 import torch
 from tests._helpers import compose_run_config, run_script
-from tests.pipeline.test_run_dir import NaNObservationEvery, SimulatedKill
+from tests.pipeline.test_run_dir import NaNObservationEvery, SimulatedKill, kill_at_call
 
 from torchrl_cvae.pipeline import policy_phase
-from torchrl_cvae.pipeline import run_guard
 from torchrl_cvae.pipeline import train as cvae_mbpo
 from torchrl_cvae.pipeline.config import (
     ConfigError,
@@ -218,21 +217,6 @@ def test_changing_one_seed_leaves_the_other_seeds_csv_unchanged(tmp_path):
 def uninterrupted(tmp_path_factory):
     folder = tmp_path_factory.mktemp("uninterrupted")
     return [csv_without_times(d) for d in cvae_mbpo.train_lanes(lanes_of(folder))]
-
-
-def kill_at_call(monkeypatch, name, n):
-    """The n-th call of ``name`` (``sample_mixed`` in the loop, ``save_checkpoint`` in the run
-    guard) raises :class:`SimulatedKill`: a SIGKILL, after which nothing of the run's runs."""
-    module = run_guard if name == "save_checkpoint" else cvae_mbpo
-    real, calls = getattr(module, name), [0]
-
-    def wrapped(*args, **kwargs):
-        calls[0] += 1
-        if calls[0] == n:
-            raise SimulatedKill(f"{name} call {n}")
-        return real(*args, **kwargs)
-
-    monkeypatch.setattr(module, name, wrapped)
 
 
 @pytest.mark.slow
