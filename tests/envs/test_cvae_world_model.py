@@ -43,16 +43,16 @@ def start_states(*batch):
 class TestCVAEWorldModel:
     def test_check_env_specs(self):
         env = make_env()
-        check_env_specs(env, tensordict=env.reset(start_states(8)))
+        check_env_specs(env, tensordict=env.reset(start_states(8), set_state=True))
 
     def test_check_env_specs_batch_locked(self):
         env = make_env(batch_size=[4])
-        check_env_specs(env, tensordict=env.reset(start_states(4)))
+        check_env_specs(env, tensordict=env.reset(start_states(4), set_state=True))
 
     @pytest.mark.parametrize("batch", [(), (5,), (2, 3)])
     def test_rollout_shapes_with_a_torchrl_policy(self, batch):
         env = make_env()
-        ro = env.rollout(4, policy=make_actor(), tensordict=start_states(*batch))
+        ro = env.rollout(4, policy=make_actor(), tensordict=start_states(*batch), set_state=True)
         assert ro.shape == (*batch, 4)
         assert ro["next", "observation"].shape == (*batch, 4, OBS)
         assert ro["next", "reward"].shape == (*batch, 4, 1)
@@ -68,7 +68,7 @@ class TestCVAEWorldModel:
         td = start_states(6)
         td["action"] = torch.rand(6, ACT) * 2 - 1
         with set_exploration_type(ExplorationType.DETERMINISTIC):
-            out = env.step(env.reset(td.clone()).set("action", td["action"]))
+            out = env.step(env.reset(td.clone(), set_state=True).set("action", td["action"]))
             pred = env.cvae.step_module(td.clone())
         torch.testing.assert_close(out["next", "observation"], pred["prediction", "observation"])
         torch.testing.assert_close(out["next", "reward"], pred["prediction", "reward"])
@@ -77,9 +77,9 @@ class TestCVAEWorldModel:
         env, actor = make_env(), make_actor()
         start = start_states(8)
         with set_exploration_type(ExplorationType.DETERMINISTIC):
-            a = env.rollout(3, policy=actor, tensordict=start.clone())
-            b = env.rollout(3, policy=actor, tensordict=start.clone())
-        c = env.rollout(3, policy=actor, tensordict=start.clone())
+            a = env.rollout(3, policy=actor, tensordict=start.clone(), set_state=True)
+            b = env.rollout(3, policy=actor, tensordict=start.clone(), set_state=True)
+        c = env.rollout(3, policy=actor, tensordict=start.clone(), set_state=True)
         assert torch.equal(a["next", "observation"], b["next", "observation"])
         assert not torch.allclose(a["next", "observation"], c["next", "observation"])
 
@@ -87,9 +87,9 @@ class TestCVAEWorldModel:
         env, actor = make_env(), make_actor()
         start = start_states(8)
         torch.manual_seed(7)
-        a = env.rollout(5, policy=actor, tensordict=start.clone())
+        a = env.rollout(5, policy=actor, tensordict=start.clone(), set_state=True)
         torch.manual_seed(7)
-        b = env.rollout(5, policy=actor, tensordict=start.clone())
+        b = env.rollout(5, policy=actor, tensordict=start.clone(), set_state=True)
         assert (a == b).all()
 
     def test_termination_and_partial_resets(self):
@@ -120,12 +120,13 @@ class TestCVAEWorldModel:
 
     def test_start_states_sliced_from_a_rollout(self):
         env = make_env()
-        first = env.rollout(3, tensordict=start_states(4))  # dims named [None, "time"]
-        second = env.rollout(2, tensordict=first.select("observation").reshape(-1))
+        # dims named [None, "time"]
+        first = env.rollout(3, tensordict=start_states(4), set_state=True)
+        second = env.rollout(2, tensordict=first.select("observation").reshape(-1), set_state=True)
         assert second.shape == (12, 2)
 
     def test_rollout_extends_a_replay_buffer(self):
-        ro = make_env().rollout(3, policy=make_actor(), tensordict=start_states(5))
+        ro = make_env().rollout(3, policy=make_actor(), tensordict=start_states(5), set_state=True)
         rb = TensorDictReplayBuffer(storage=LazyTensorStorage(100))
         rb.extend(ro.reshape(-1))
         assert len(rb) == 15
@@ -138,11 +139,11 @@ class TestCVAEWorldModel:
         td = start_states(6)
         td["action"] = torch.zeros(6, ACT)
         with set_exploration_type(ExplorationType.DETERMINISTIC):
-            before = env.step(env.reset(td.clone()).set("action", td["action"]))
+            before = env.step(env.reset(td.clone(), set_state=True).set("action", td["action"]))
             with torch.no_grad():
                 for param in cvae.parameters():
                     param.add_(0.1)
-            after = env.step(env.reset(td.clone()).set("action", td["action"]))
+            after = env.step(env.reset(td.clone(), set_state=True).set("action", td["action"]))
         assert not torch.equal(before["next", "observation"], after["next", "observation"])
 
     def test_device_argument(self):
@@ -152,7 +153,7 @@ class TestCVAEWorldModel:
     def test_device_cuda(self):
         env = make_env(device="cuda")
         assert all(p.is_cuda for p in env.cvae.parameters())
-        ro = env.rollout(2, tensordict=start_states(4).to("cuda"))
+        ro = env.rollout(2, tensordict=start_states(4).to("cuda"), set_state=True)
         assert ro["next", "observation"].is_cuda
 
     def test_from_env(self):
@@ -200,13 +201,13 @@ class TestCVAEWorldModelErrors:
 
     def test_missing_action(self):
         env = make_env()
-        td = env.reset(start_states(4))
+        td = env.reset(start_states(4), set_state=True)
         with pytest.raises(KeyError, match="missing key 'action'"):
             env.step(td)
 
     def test_wrong_action_size(self):
         env = make_env()
-        td = env.reset(start_states(4)).set("action", torch.zeros(4, ACT + 1))
+        td = env.reset(start_states(4), set_state=True).set("action", torch.zeros(4, ACT + 1))
         with pytest.raises(
             ValueError, match=r"'action' must have shape \[\*batch, 2\], got \[4, 3\]"
         ):
@@ -215,7 +216,8 @@ class TestCVAEWorldModelErrors:
     @pytest.mark.parametrize("dtype", [torch.int64, torch.float64])
     def test_action_dtype_must_match_the_action_spec(self, dtype):
         env = make_env()
-        td = env.reset(start_states(4)).set("action", torch.zeros(4, ACT, dtype=dtype))
+        td = env.reset(start_states(4), set_state=True)
+        td.set("action", torch.zeros(4, ACT, dtype=dtype))
         with pytest.raises(
             ValueError, match=f"'action' must have dtype torch.float32, got {dtype}"
         ):
@@ -227,7 +229,7 @@ class TestCVAEWorldModelErrors:
             return None
 
         env = make_env(termination_fn=forgets_to_return, validate_inputs=validate_inputs)
-        td = env.reset(start_states(4)).set("action", torch.zeros(4, ACT))
+        td = env.reset(start_states(4), set_state=True).set("action", torch.zeros(4, ACT))
         with pytest.raises(
             TypeError,
             match=r"termination_fn 'forgets_to_return' must return a bool tensor of shape "
@@ -239,13 +241,13 @@ class TestCVAEWorldModelErrors:
     def test_empty_start_batch(self, batch):
         env = make_env()
         with pytest.raises(ValueError, match=r"needs at least one start state, got batch shape"):
-            env.reset(start_states(*batch))
+            env.reset(start_states(*batch), set_state=True)
         with pytest.raises(ValueError, match="needs at least one start state"):
-            env.rollout(3, tensordict=start_states(*batch))
+            env.rollout(3, tensordict=start_states(*batch), set_state=True)
 
     def test_bad_termination_fn_shape(self):
         env = make_env(termination_fn=lambda o, a, n: n[..., 0] > 0)
-        td = env.reset(start_states(4)).set("action", torch.zeros(4, ACT))
+        td = env.reset(start_states(4), set_state=True).set("action", torch.zeros(4, ACT))
         with pytest.raises(ValueError, match=r"shape \[4, 1\], got \[4\]"):
             env.step(td)
 

@@ -63,7 +63,7 @@ def test_the_same_rollout_code_runs_on_both_world_models(kind):
         return next_obs[..., :1] > 0.5
 
     env = make_world_model(kind, terminate_high)
-    check_env_specs(env, tensordict=env.reset(start_states(8)))
+    check_env_specs(env, tensordict=env.reset(start_states(8), set_state=True))
     policy = make_sac_actor(OBS, env.action_spec_unbatched, num_cells=(16,))
     rollout, buffer = imagine(env, policy, start_states(64), 4)
     assert rollout.shape == (64, 4) and len(buffer) == 256
@@ -81,14 +81,14 @@ def test_the_same_rollout_code_runs_on_both_world_models(kind):
 class TestEnsembleWorldModel:
     def test_check_env_specs(self):
         env = make_env()
-        check_env_specs(env, tensordict=env.reset(start_states(8)))
+        check_env_specs(env, tensordict=env.reset(start_states(8), set_state=True))
         env = make_env(batch_size=[4])
-        check_env_specs(env, tensordict=env.reset(start_states(4)))
+        check_env_specs(env, tensordict=env.reset(start_states(4), set_state=True))
 
     @pytest.mark.parametrize("batch", [(), (5,), (2, 3)])
     def test_rollout_shapes(self, batch):
         env = make_env()
-        ro = env.rollout(4, tensordict=start_states(*batch))
+        ro = env.rollout(4, tensordict=start_states(*batch), set_state=True)
         assert ro.shape == (*batch, 4)
         assert ro["next", "observation"].shape == (*batch, 4, OBS)
         for key in ["done", "terminated", "truncated"]:
@@ -102,7 +102,7 @@ class TestEnsembleWorldModel:
         td = start_states(6)
         td["action"] = torch.rand(6, ACT) * 2 - 1
         with set_exploration_type(ExplorationType.DETERMINISTIC):
-            reset = env.reset(td.clone()).set("action", td["action"])
+            reset = env.reset(td.clone(), set_state=True).set("action", td["action"])
             torch.manual_seed(4)
             out = env.step(reset)
             torch.manual_seed(4)
@@ -117,7 +117,7 @@ class TestEnsembleWorldModel:
         ens.set_elites([1, 3, 4])
         env = make_env(ensemble=ens)
         with set_exploration_type(ExplorationType.DETERMINISTIC):
-            ro = env.rollout(5, tensordict=start_states(200))
+            ro = env.rollout(5, tensordict=start_states(200), set_state=True)
         delta = (ro["next", "observation"] - ro["observation"])[..., 0]
         drawn = delta.round()
         torch.testing.assert_close(delta, drawn)
@@ -131,7 +131,7 @@ class TestEnsembleWorldModel:
         for mode in ("sampled", "all"):
             env.ensemble.rollout_mode = mode
             torch.manual_seed(9)
-            rollouts.append(env.rollout(3, tensordict=start.clone()))
+            rollouts.append(env.rollout(3, tensordict=start.clone(), set_state=True))
         torch.testing.assert_close(
             rollouts[0]["next", "observation"],
             rollouts[1]["next", "observation"],
@@ -144,11 +144,11 @@ class TestEnsembleWorldModel:
         policy = make_sac_actor(OBS, env.action_spec_unbatched, num_cells=(16,))
         start = start_states(8)
         torch.manual_seed(7)
-        a = env.rollout(5, policy=policy, tensordict=start.clone())
+        a = env.rollout(5, policy=policy, tensordict=start.clone(), set_state=True)
         torch.manual_seed(7)
-        b = env.rollout(5, policy=policy, tensordict=start.clone())
+        b = env.rollout(5, policy=policy, tensordict=start.clone(), set_state=True)
         assert (a == b).all()
-        c = env.rollout(5, policy=policy, tensordict=start.clone())
+        c = env.rollout(5, policy=policy, tensordict=start.clone(), set_state=True)
         assert not torch.equal(a["next", "observation"], c["next", "observation"])
 
     def test_shares_the_ensemble(self):
@@ -158,7 +158,7 @@ class TestEnsembleWorldModel:
         label_members(ens)
         ens.set_elites([2, 3, 4])
         with set_exploration_type(ExplorationType.DETERMINISTIC):
-            ro = env.rollout(1, tensordict=start_states(50))
+            ro = env.rollout(1, tensordict=start_states(50), set_state=True)
         assert ((ro["next", "observation"] - ro["observation"])[..., 0].round() >= 2).all()
 
     def test_from_env(self):
@@ -192,7 +192,7 @@ class TestEnsembleWorldModelErrors:
     def test_missing_action(self):
         env = make_env()
         with pytest.raises(KeyError, match="missing key 'action'"):
-            env.step(env.reset(start_states(4)))
+            env.step(env.reset(start_states(4), set_state=True))
 
     def test_not_an_ensemble(self):
         with pytest.raises(TypeError, match="expects a GaussianEnsemble, got CVAE"):

@@ -93,7 +93,7 @@ class TestStepCounter:
 
     def test_stops_the_rollout_at_max_steps(self):
         env = TransformedEnv(make_env(), StepCounter(max_steps=3))
-        ro = env.rollout(10, policy(), tensordict=start_states(8))
+        ro = env.rollout(10, policy(), tensordict=start_states(8), set_state=True)
         assert ro.shape == (8, 3) and ro["next", "truncated"][:, -1].all()
 
 
@@ -103,7 +103,9 @@ class TestRewardSum:
         env = TransformedEnv(
             make_env(batch_size=[B]), Compose(StepCounter(max_steps=3), RewardSum())
         )
-        ro = env.rollout(7, policy(), tensordict=start_states(B), break_when_any_done=False)
+        ro = env.rollout(
+            7, policy(), tensordict=start_states(B), break_when_any_done=False, set_state=True
+        )
         reward, done = ro["next", "reward"], ro["next", "done"]
         expected, total = [], torch.zeros(B, 1)
         for t in range(7):
@@ -131,7 +133,7 @@ class TestObservationNorm:
         env = TransformedEnv(base, norm)
         start, seen = start_states(B), []
         with set_exploration_type(ExplorationType.DETERMINISTIC), torch.no_grad():
-            ro = env.rollout(3, policy(in_key, seen), tensordict=start.clone())
+            ro = env.rollout(3, policy(in_key, seen), tensordict=start.clone(), set_state=True)
             # by hand: the world model steps raw states, the policy acts on normalised ones
             raw = [start["observation"]]
             for _ in range(3):
@@ -152,7 +154,7 @@ class TestDoubleToFloat:
         assert env.action_spec.dtype == env.reward_spec.dtype == torch.float32
         start, seen = start_states(B, dtype=torch.float64), []  # the world model's own dtype
         with set_exploration_type(ExplorationType.DETERMINISTIC), torch.no_grad():
-            ro = env.rollout(2, policy(seen=seen), tensordict=start.clone())
+            ro = env.rollout(2, policy(seen=seen), tensordict=start.clone(), set_state=True)
             first = model_step(base, start["observation"], action_of(start["observation"]))
         assert all(obs.dtype == torch.float32 for obs in seen)
         for key in ["observation", "action", ("next", "observation"), ("next", "reward")]:
@@ -163,7 +165,7 @@ class TestDoubleToFloat:
     def test_is_a_no_op_in_front_of_a_float32_world_model(self):
         env = TransformedEnv(make_env(), DoubleToFloat())
         start = start_states(B)
-        ro = env.rollout(2, policy(), tensordict=start.clone())
+        ro = env.rollout(2, policy(), tensordict=start.clone(), set_state=True)
         assert ro["next", "observation"].dtype == torch.float32
         torch.testing.assert_close(ro["observation"][:, 0], start["observation"])
 
@@ -177,7 +179,7 @@ class TestDoubleToFloat:
 @pytest.mark.parametrize("transform", [RewardSum, InitTracker])
 def test_unbatched_env_with_a_batched_start(transform):
     env = TransformedEnv(make_env(), Compose(StepCounter(max_steps=2), transform()))
-    env.rollout(3, policy(), tensordict=start_states(B), break_when_any_done=False)
+    env.rollout(3, policy(), tensordict=start_states(B), break_when_any_done=False, set_state=True)
 
 
 @pytest.mark.parametrize("index", [(Ellipsis, -1), (slice(None), 0)], ids=["last", "first"])
@@ -189,7 +191,7 @@ def test_start_states_sliced_from_a_transformed_rollout(index, batch_locked):
         )
     else:
         env = TransformedEnv(make_env(), StepCounter(max_steps=5))
-    first = env.rollout(3, policy(), tensordict=start_states(B))
+    first = env.rollout(3, policy(), tensordict=start_states(B), set_state=True)
     sliced = first[index]  # holds that step's step_count (and is_init, episode_reward) too
     second = env.rollout(2, policy(), tensordict=sliced, set_state=True)
     assert second.shape == (B, 2)
@@ -202,8 +204,9 @@ def test_start_states_sliced_from_a_transformed_rollout(index, batch_locked):
 
 def test_start_states_with_a_named_time_dim():
     env = make_env()
-    first = env.rollout(3, policy(), tensordict=start_states(B))  # dims named [None, "time"]
-    second = env.rollout(2, policy(), tensordict=first.select("observation"))
+    # dims named [None, "time"]
+    first = env.rollout(3, policy(), tensordict=start_states(B), set_state=True)
+    second = env.rollout(2, policy(), tensordict=first.select("observation"), set_state=True)
     assert second.shape == (B, 3, 2)
 
 
@@ -238,4 +241,4 @@ def test_check_env_specs(name, batch_locked, dtype):
     )
     start = start_states(B, dtype=dtype)
     # "both" also runs the rollout on through StepCounter's truncations and partial resets
-    check_env_specs(env, tensordict=env.reset(start), break_when_any_done="both")
+    check_env_specs(env, tensordict=env.reset(start, set_state=True), break_when_any_done="both")
