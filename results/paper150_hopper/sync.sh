@@ -14,8 +14,10 @@ target() {  # where a file of the worktree goes here
   case "$file" in
     runs/*/seed*/*)
       run=$(dirname "$file")
+      # the start time of the first provenance line (its paths are rewritten here, below)
       if [ -f "$dst/$run/provenance.jsonl" ] &&
-         [ "$(head -1 "$dst/$run/provenance.jsonl")" != "$(head -1 "$src/$run/provenance.jsonl")" ]; then
+         [ "$(head -1 "$dst/$run/provenance.jsonl" | grep -o '"time": "[^"]*"')" != \
+           "$(head -1 "$src/$run/provenance.jsonl" | grep -o '"time": "[^"]*"')" ]; then
         echo "runs_rerun/${file#runs/}"; return
       fi ;;
   esac
