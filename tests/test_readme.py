@@ -27,7 +27,8 @@ def test_readme_test_command_is_what_ci_runs():
     assert commands[-1].strip() == "bash scripts/test.sh --all"
     lines = README.read_text().splitlines()
     assert (
-        "bash scripts/test.sh --all   # both test tiers and the strict docs build (what CI runs)"
+        "bash scripts/test.sh --all   # both tiers, the strict docs build and a fresh install "
+        "(what CI runs)"
         in lines
     )
     assert "bash scripts/test.sh   # the fast tier: unit tests, doctests, one smoke run" in lines
