@@ -1,0 +1,26 @@
+#!/usr/bin/env bash
+# InvertedPendulum-v5 (150-step episodes, 5,000 env steps) with every seed of an algorithm in one
+# process (seeds=[...], the SAC updates of the seeds stacked into one batched update; fp32,
+# 1 torch thread): seeds 0-4 first, the check that stacking leaves learning unchanged against the
+# single-seed runs of ../paper150_inverted_pendulum/; then seeds 5-9, for the 10-seed decision
+# rules of claims (a), (c) and (e). From a worktree of a fixed commit whose results/ is a plain
+# folder (checkpoints are not committed):
+#   git worktree add --detach ../exp_<commit> <commit> && cd ../exp_<commit> && export PYTHONPATH=$PWD
+#   PY=../main/.venv/bin/python setsid bash results/paper150_inverted_pendulum_10seeds/queue.sh chain_a &
+# Resume in a later session by running the same chain again (resume=auto): finished seeds are
+# skipped, the others go on from their checkpoints. Copy the runs into the main checkout with
+#   bash scripts/sync_results.sh ../exp_<commit> results/paper150_inverted_pendulum_10seeds
+set -u
+PY=${PY:-../main/.venv/bin/python}
+EXP=results/paper150_inverted_pendulum_10seeds
+stacked() {  # $1: algorithm, $2: comma-separated seeds
+    nice -n 19 $PY sota_scripts/cvae_mbpo.py task=inverted_pendulum algorithm="$1" "seeds=[$2]" \
+        total_frames=5000 threads=1 progress=false resume=auto \
+        'run_dir='$EXP'/runs/${algorithm.name}/seed${seed}' \
+        >> $EXP/run_"$1"_"${2//,/_}".log 2>&1
+}
+chain_a() {
+    for algorithm in cvae_mbpo mbpo sac cvae_no_adapt ampo; do stacked $algorithm 0,1,2,3,4; done
+    for algorithm in cvae_mbpo mbpo sac cvae_no_adapt ampo; do stacked $algorithm 5,6,7,8,9; done
+}
+if [ "$#" -gt 0 ]; then "$@"; fi
