@@ -337,6 +337,19 @@ def _claim_a() -> list:
                 > max(at(reacher(f), a, 6500).mean() for a in MODEL_FREE)
             ),
         ),
+        Quote(
+            CLAIM_A,
+            "Over seeds 0–3, MBPO's mean at 6,500 env steps is −14.9, against CVAE-MBPO's −13.7 "
+            "over the same seeds.",
+            lambda f: [
+                GIVEN,
+                *(
+                    f1(at(reacher(f), a, 6500).loc[[0, 1, 2, 3]].mean())
+                    for a in ("mbpo", "cvae_mbpo")
+                ),
+            ],
+            why="6,500: the step of the table",
+        ),
         Unchecked(
             CLAIM_A,
             "beside one to four other runs, on a machine whose speed varied by about 2.2× from one "
