@@ -49,7 +49,9 @@ This file is generated: `python -m torchrl_cvae.analysis.results_index` (or
 A run is a folder with a `metrics.csv`, or a run's JSON report (`runs/**/seed<k>.json`, written
 when it finished); finished and not finished count the `state` in its `status.json`; the commits
 come from its `provenance.jsonl` or its report's `code` (runs older than those count as not
-recorded, and their experiment's README names their code).
+recorded, and their experiment's README names their code). The runs still to make, and what
+they will cost, are in [BUDGET.md](BUDGET.md), generated from [plan.yaml](plan.yaml)
+(`python -m torchrl_cvae.analysis.run_budget`).
 """
 
 COLUMNS = (
