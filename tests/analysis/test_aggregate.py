@@ -156,6 +156,21 @@ def test_a_gated_or_changed_run_is_its_own_method(tmp_path):
     assert dict(zip(loaded.algorithm, loaded["return"])) == {k: i for i, k in enumerate(runs)}
 
 
+def test_label_tells_the_same_algorithm_from_two_experiments_apart(tmp_path):
+    write_run(tmp_path / "single", "reacher", "a", 0, [1])
+    write_run(tmp_path / "stacked", "reacher", "a", 0, [2])
+    write_run(tmp_path / "stacked", "reacher", "a", 1, [3], variant="k10")  # its own variant wins
+    single, stacked = str(tmp_path / "single"), str(tmp_path / "stacked")
+    loaded = aggregate.load_runs([single, stacked], variants={stacked: "stacked"})
+    assert sorted(zip(loaded.algorithm, loaded["return"])) == [
+        ("a", 1), ("a:k10", 3), ("a:stacked", 2)
+    ]
+    with pytest.raises(SystemExit, match="not aggregated"):
+        aggregate.load_runs([single], variants={stacked: "stacked"})
+    with pytest.raises(SystemExit, match="PATH=VARIANT"):
+        aggregate.main([single, "--label", "stacked"])
+
+
 def test_costs_up_to_the_last_step_all_seeds_reached(tmp_path):
     seed0 = {
         "wall_time": [10, 20, 30],

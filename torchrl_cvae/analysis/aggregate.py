@@ -56,11 +56,13 @@ RETURN = "eval/return_mean"
 LEGACY_GATE_SIGNALS = {"cvae": "latent_gjs", "ensemble": "gjs"}
 
 
-def run_label(cfg) -> str:
+def run_label(cfg, variant: str | None = None) -> str:
     """The method a run's config names: its algorithm, its rollout gate and the gate's signal when
     it has one (``cvae_mbpo+macura(decoder_variance)``), and its ``variant`` when it names one
-    (``cvae_mbpo:k10``), so that gated, ungated and changed runs of one algorithm stay apart."""
-    label, gate, variant = cfg.algorithm.name, cfg.get("gate"), cfg.get("variant")
+    (``cvae_mbpo:k10``), so that gated, ungated and changed runs of one algorithm stay apart.
+    ``variant`` stands in for a config that names none (runs told apart by where they are)."""
+    label, gate = cfg.algorithm.name, cfg.get("gate")
+    variant = cfg.get("variant") or variant
     if gate is not None:
         signal = gate.get("signal") or LEGACY_GATE_SIGNALS[cfg.model.name]
         label = f"{label}+{gate.name}({signal})"
@@ -68,11 +70,19 @@ def run_label(cfg) -> str:
 
 
 def load_runs(
-    paths: list[str], seeds: list[int] | None = None, columns: tuple[str, ...] = ()
+    paths: list[str],
+    seeds: list[int] | None = None,
+    columns: tuple[str, ...] = (),
+    variants: dict[str, str] | None = None,
 ) -> pd.DataFrame:
     """One row per evaluation of every run under ``paths``: task, algorithm, seed, env_steps,
     return, run_dir, and the CSV's ``columns`` (NaN where a run has none). A folder counts as a
-    run if it has ``config.yaml`` and ``metrics.csv``."""
+    run if it has ``config.yaml`` and ``metrics.csv``. ``variants`` maps a path to the variant
+    that its runs' labels take when their configs name none (:func:`run_label`)."""
+    variants = variants or {}
+    unknown = set(variants) - set(paths)
+    if unknown:
+        raise SystemExit(f"--label names paths that are not aggregated: {sorted(unknown)}")
     frames = []
     for path in paths:
         for config in sorted(glob.glob(os.path.join(path, "**", "config.yaml"), recursive=True)):
@@ -88,7 +98,10 @@ def load_runs(
             rows = rows.rename(columns={RETURN: "return"})
             frames.append(
                 rows.assign(
-                    task=cfg.task.name, algorithm=run_label(cfg), seed=cfg.seed, run_dir=run_dir
+                    task=cfg.task.name,
+                    algorithm=run_label(cfg, variants.get(path)),
+                    seed=cfg.seed,
+                    run_dir=run_dir,
                 )
             )
     if not frames:
@@ -327,6 +340,13 @@ def _parse_thresholds(items: list[str]) -> dict[str, float]:
     return thresholds
 
 
+def _parse_label(text: str) -> tuple[str, str]:
+    path, sep, variant = text.rpartition("=")
+    if not sep or not path or not variant:
+        raise SystemExit(f"--label takes PATH=VARIANT, got {text!r}")
+    return path, variant
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("paths", nargs="+", help="folders holding run folders")
@@ -343,10 +363,21 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument(
         "--curves-from", type=int, default=0, help="first env step the learning curves show"
     )
+    parser.add_argument(
+        "--label",
+        action="append",
+        default=[],
+        metavar="PATH=VARIANT",
+        help="label the runs under PATH (one of the paths) <algorithm>:VARIANT where their "
+        "configs name no variant (the same algorithm from two experiments), repeatable",
+    )
     args = parser.parse_args(argv)
+    variants = dict(_parse_label(text) for text in args.label)
     out = args.out or os.path.join(args.paths[0], "aggregate")
     os.makedirs(out, exist_ok=True)
-    runs = load_runs(args.paths, args.seeds, columns=tuple(COST_COLUMNS.values()))
+    runs = load_runs(
+        args.paths, args.seeds, columns=tuple(COST_COLUMNS.values()), variants=variants
+    )
     tables = {
         "returns_at_steps": returns_at(runs, args.steps or common_steps(runs)),
         "steps_to_threshold": steps_to_threshold(runs, _parse_thresholds(args.threshold)),
