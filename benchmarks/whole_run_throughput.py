@@ -7,10 +7,16 @@ its ``metrics.csv``:
     today           seeds=null, fp32: one seed per process (the pipeline as the sweeps run it)
     <precision>/S   seeds=[...] of S seeds in one process, precision=fp32 or bf16 (autocast)
 
-Every cell runs as ``--processes`` identical processes side by side (other seeds each), 1 torch
-thread each, as our sweeps share the cores; a process' rate is S x (window env steps) / (the
-window's wall time, first lane's start to last lane's end), and a cell's rate per core is the mean
-over its processes. Ratios are to ``today`` of the same task and algorithm, in this one run.
+(``today`` and fp32 with S = 1 run the same code, the loop of one lane: their difference is the
+noise of the machine.)
+
+Every cell runs as ``--processes`` processes side by side, 1 torch thread each (process p runs
+seed p, or seeds p*S to p*S+S-1), as our sweeps share the cores; a process' rate is S x (window
+env steps) / (the window's wall time, first lane's start to last lane's end), and a cell's rate
+per core is the mean over its processes. Seeds differ in what they cost beside the updates
+(evaluation episodes run longer as a policy improves, model training stops at other epochs), so
+each cell also reports its SAC phase's milliseconds per update, which the seed does not change.
+Ratios are to ``today`` of the same task and algorithm, in this one run.
 ``--random-frames`` replaces the task's uniform-random phase (Hopper's is 5,000), so that the
 window falls in the learning phase; the window should start after the first update so that the
 compilation of the updates (``compile=true``) is outside it. The phase split of the window comes
@@ -43,7 +49,7 @@ CELLS = ["inverted_pendulum/cvae_mbpo", "inverted_pendulum/mbpo", "hopper/cvae_m
 
 
 def run_command(
-    task: str, algorithm: str, precision: str, seeds: list[int] | None, end: int,
+    task: str, algorithm: str, precision: str, seeds: list[int] | None, process: int, end: int,
     run_dir: Path, extra: list[str],
 ) -> list[str]:
     """The pipeline's command line of one process of a cell."""
@@ -52,8 +58,8 @@ def run_command(
         f"task={task}", f"algorithm={algorithm}", f"precision={precision}",
         f"total_frames={end}", "threads=1", "progress=false",
     ]
-    if seeds is None:
-        command += [f"seed={0}", f"run_dir={run_dir}/seed0"]
+    if seeds is None:  # process p runs seed p, as the stacked processes' first lanes do
+        command += [f"seed={process}", f"run_dir={run_dir}/seed{process}"]
     else:
         command += [f"seeds=[{','.join(map(str, seeds))}]", f"run_dir={run_dir}/seed${{seed}}"]
     return command + extra
@@ -77,12 +83,21 @@ def window_of(run_dirs: list[Path], start: int, end: int) -> dict[str, float]:
                     if key.startswith("time/") and value:
                         phases[key[5:]] = phases.get(key[5:], 0.0) + float(value)
     seed_steps = len(run_dirs) * (end - start)
+    updates = sum(
+        float(r[end]["policy/updates"]) - float(r[start]["policy/updates"]) for r in rows.values()
+    )
     return {
         "seed_env_steps_per_s": seed_steps / (t1 - t0),
+        "policy_ms_per_update": 1000 * phases.get("policy", 0.0) / updates if updates else None,
         "window_s": t1 - t0,
         "eval_s": phases.get("eval", 0.0),
         "phase_share": {k: v / sum(phases.values()) for k, v in phases.items()},
     }
+
+
+def _mean(values: list[float | None]) -> float | None:
+    kept = [v for v in values if v is not None]
+    return sum(kept) / len(kept) if kept else None
 
 
 def run_cell(
@@ -95,11 +110,11 @@ def run_cell(
     for p in range(processes):
         run_dir = root / name.replace("/", "_") / f"process{p}"
         seeds = None if s is None else list(range(p * s, (p + 1) * s))
-        command = run_command(task, algorithm, precision, seeds, end, run_dir, extra)
+        command = run_command(task, algorithm, precision, seeds, p, end, run_dir, extra)
         run_dir.mkdir(parents=True)
         log = open(run_dir / "run.log", "w")
         procs.append((subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT), log))
-        lanes = [0] if seeds is None else seeds
+        lanes = [p] if seeds is None else seeds
         dirs.append([run_dir / f"seed{seed}" for seed in lanes])
     for proc, log in procs:
         proc.wait()
@@ -119,6 +134,7 @@ def run_cell(
         "seed_env_steps_per_s_per_core": rate,
         "ms_per_env_step_and_seed": 1000.0 / rate,
         "ms_per_env_step_and_seed_without_eval": 1000.0 / without_eval,
+        "policy_ms_per_update": _mean([w["policy_ms_per_update"] for w in per_process]),
         "processes": per_process,
     }
     print(f"{name:<48} {rate:8.2f} seed-env-steps/s per core  ({1000 / rate:7.1f} ms per "

@@ -242,6 +242,16 @@ def test_provenance_names_each_runs_commits_in_order(sweep):
 
 
 @pytest.mark.slow  # trains a run (or runs the command end to end)
+def test_final_returns_take_each_algorithms_last_step_all_its_seeds_reached(tmp_path):
+    write_run(tmp_path, "reacher", "a", 0, [1, 2, 3])
+    write_run(tmp_path, "reacher", "a", 1, [5, 7])  # stopped at 200: a's end is 200
+    write_run(tmp_path, "reacher", "b", 0, [0, 0, 9])
+    table = curve_figures.final_returns(aggregate.load_runs([str(tmp_path)]), reps=100)
+    a, b = (table[table.algorithm == name].iloc[0] for name in ("a", "b"))
+    assert (a.env_steps, a.seeds, a["mean"], a["min"], a["max"]) == (200, 2, 4.5, 2, 7)
+    assert (b.env_steps, b.seeds, b["mean"]) == (300, 1, 9)
+
+
 def test_the_command_writes_tables_figures_and_summary(sweep, tmp_path):
     out = tmp_path / "out"
     done = run_script("torchrl_cvae.analysis.aggregate", sweep, "--out", out, "--reps", "500")
@@ -253,6 +263,7 @@ def test_the_command_writes_tables_figures_and_summary(sweep, tmp_path):
     for task in RETURNS:
         for ext in ("png", "pdf"):
             assert (out / f"curves_{task}.{ext}").stat().st_size > 1000
+            assert (out / f"final_{task}.{ext}").stat().st_size > 1000
     summary = (out / "summary.md").read_text()
     assert "| inverted_pendulum | cvae_mbpo | 140 | 2/3 |" in summary
     assert summary.startswith("Written by `python ")

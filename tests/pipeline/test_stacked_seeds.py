@@ -321,11 +321,12 @@ def test_resume_auto_skips_a_finished_seed_and_runs_the_others(tmp_path):
 
 
 @pytest.mark.slow
-def test_a_two_cell_multirun_stacks_each_cells_seeds(tmp_path):
+@pytest.mark.parametrize("launcher", ["local", "submitit_local"])  # joblib; submitit's processes
+def test_a_two_cell_multirun_stacks_each_cells_seeds(tmp_path, launcher):
     done = run_script(
         "cvae_mbpo.py",
         "-m",
-        "hydra/launcher=local",
+        f"hydra/launcher={launcher}",
         *SHORT,
         "algorithm=sac,ddpg",
         "seeds=[0,1]",

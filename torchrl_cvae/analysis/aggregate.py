@@ -41,7 +41,7 @@ import sys
 
 import numpy as np
 import pandas as pd
-from torchrl_cvae.analysis.curve_figures import plot_curves
+from torchrl_cvae.analysis.curve_figures import plot_curves, plot_final_returns
 from torchrl_cvae.analysis.figure_files import command_of
 from omegaconf import OmegaConf
 from torchrl_cvae.pipeline.provenance import read_provenance
@@ -391,6 +391,7 @@ def main(argv: list[str] | None = None) -> None:
     for name, table in tables.items():
         table.to_csv(os.path.join(out, f"{name}.csv"), index=False)
     figures = plot_curves(runs, out, from_step=args.curves_from)
+    figures += plot_final_returns(runs, out)
     with open(os.path.join(out, "summary.md"), "w") as f:
         f.write(f"Written by `{command_of(argv)}`.\n")
         for name, table in tables.items():

@@ -6,7 +6,9 @@ panel on the left and, on the right, the interquartile mean (IQM) over seeds at 
 with its 95 % percentile-bootstrap interval over seeds (Agarwal et al. 2021, "Deep Reinforcement
 Learning at the Edge of the Statistical Precipice", arXiv:2108.13264): with 3-10 seeds the mean
 and its min-max band are at the mercy of one seed, the IQM less so. The numbers behind both
-panels are written beside the figure as ``<prefix>_<task>.csv``.
+panels are written beside the figure as ``<prefix>_<task>.csv``. :func:`plot_final_returns` is the
+bar chart of the paper's Fig. 10 (each algorithm's return at convergence), with the same two
+statistics.
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ from scipy.stats import trim_mean
 
 from torchrl_cvae.analysis.figure_files import save_figure, seeds_label
 
-__all__ = ["curve_table", "iqm_with_interval", "plot_curves"]
+__all__ = ["curve_table", "final_returns", "iqm_with_interval", "plot_curves", "plot_final_returns"]
 
 
 def iqm_with_interval(
@@ -113,6 +115,61 @@ def plot_curves(
                 axis.axhline(final.mean(), ls="--", color="k", lw=1, label=f"{baseline} final")
         ax.set(xlabel="env steps", ylabel=ylabel, title=f"{task}: mean, min-max")
         ax_iqm.set(xlabel="env steps", title="IQM, 95 % bootstrap interval")
+        ax.legend(fontsize=7)
+        fig.tight_layout()
+        path = os.path.join(out_dir, f"{prefix}_{task}")
+        written += save_figure(fig, path, dpi=150)
+        table.to_csv(f"{path}.csv", index=False)
+        written.append(f"{path}.csv")
+    return written
+
+
+def final_returns(of_task: pd.DataFrame, value: str = "return", reps: int = 2000) -> pd.DataFrame:
+    """Per algorithm, :func:`curve_table`'s statistics of ``value`` at the last evaluation step
+    that all of its seeds reached (its runs' end when they finished)."""
+    rows = []
+    for algorithm, runs in of_task.dropna(subset=[value]).groupby("algorithm"):
+        last = int(runs.groupby("seed").env_steps.max().min())
+        rows.append(curve_table(runs[runs.env_steps == last], value, reps=reps))
+    return pd.concat(rows, ignore_index=True)
+
+
+def plot_final_returns(
+    runs: pd.DataFrame,
+    out_dir: str,
+    value: str = "return",
+    ylabel: str = "evaluation return",
+    prefix: str = "final",
+    reps: int = 2000,
+) -> list[str]:
+    """One bar chart per task (the paper's Fig. 10b): each algorithm's mean ``value`` at the end
+    (:func:`final_returns`) with its min-max range, and beside it the IQM with its 95 % bootstrap
+    interval. Writes ``<prefix>_<task>.png``, ``.pdf`` and ``.csv``; returns the files."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    written = []
+    for task, of_task in runs.groupby("task"):
+        table = final_returns(of_task, value, reps=reps)
+        x = np.arange(len(table))
+        fig, ax = plt.subplots(figsize=(1.2 + 1.1 * len(table), 3.6))
+        ax.bar(x - 0.2, table["mean"], width=0.4, color="C0", label="mean, min-max")
+        ax.errorbar(
+            x - 0.2, table["mean"], yerr=[table["mean"] - table["min"], table["max"] - table["mean"]],
+            fmt="none", color="k", capsize=3,
+        )
+        ax.bar(x + 0.2, table.iqm, width=0.4, color="C1", label="IQM, 95 % interval")
+        ax.errorbar(
+            x + 0.2, table.iqm, yerr=[table.iqm - table.iqm_low, table.iqm_high - table.iqm],
+            fmt="none", color="k", capsize=3,
+        )
+        ticks = [f"{a}\n{seeds_label(n)}, {s:,}" for a, n, s in zip(
+            table.algorithm, table.seeds, table.env_steps
+        )]
+        ax.set_xticks(x, ticks, fontsize=7)
+        ax.set(ylabel=ylabel, title=f"{task}: return at the end")
         ax.legend(fontsize=7)
         fig.tight_layout()
         path = os.path.join(out_dir, f"{prefix}_{task}")

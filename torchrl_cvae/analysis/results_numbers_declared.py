@@ -15,7 +15,7 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from torchrl_cvae.analysis import results_numbers_planning
+from torchrl_cvae.analysis import results_numbers_benchmarks, results_numbers_planning
 from torchrl_cvae.analysis.aggregate import DEFAULT_THRESHOLDS, normalized_scores
 from torchrl_cvae.analysis.results_numbers import (
     GIVEN,
@@ -1909,6 +1909,7 @@ DECLARED: list = [
     _verdict_table(INDEX, "| claim of the paper | verdict here | page |", True),
     _verdict_table(README, "| claim of the paper | verdict here |", False),
     *results_numbers_planning.declared(),
+    *results_numbers_benchmarks.declared(),
 ]
 
 SCOPES: list[Scope] = [
@@ -1925,4 +1926,5 @@ SCOPES: list[Scope] = [
     Scope(f"{ALGORITHMS}/index.md", sections=("Results at a glance",), kinds=("tables",)),
     *(Scope(f"{e}/README.md", sections=("Runs",), kinds=("tables",)) for e in RECORDS),
     *results_numbers_planning.scopes(),
+    *results_numbers_benchmarks.scopes(),
 ]
