@@ -116,12 +116,15 @@ def plot_curves(
         ax.set(xlabel="env steps", ylabel=ylabel, title=f"{task}: mean, min-max")
         ax_iqm.set(xlabel="env steps", title="IQM, 95 % bootstrap interval")
         ax.legend(fontsize=7)
-        fig.tight_layout()
-        path = os.path.join(out_dir, f"{prefix}_{task}")
-        written += save_figure(fig, path, dpi=150)
-        table.to_csv(f"{path}.csv", index=False)
-        written.append(f"{path}.csv")
+        written += _save(fig, table, os.path.join(out_dir, f"{prefix}_{task}"))
     return written
+
+
+def _save(fig, table: pd.DataFrame, path: str) -> list[str]:
+    """``path.png``, ``.pdf`` and the numbers behind them, ``path.csv``."""
+    fig.tight_layout()
+    table.to_csv(f"{path}.csv", index=False)
+    return [*save_figure(fig, path, dpi=150), f"{path}.csv"]
 
 
 def final_returns(of_task: pd.DataFrame, value: str = "return", reps: int = 2000) -> pd.DataFrame:
@@ -171,9 +174,5 @@ def plot_final_returns(
         ax.set_xticks(x, ticks, fontsize=7)
         ax.set(ylabel=ylabel, title=f"{task}: return at the end")
         ax.legend(fontsize=7)
-        fig.tight_layout()
-        path = os.path.join(out_dir, f"{prefix}_{task}")
-        written += save_figure(fig, path, dpi=150)
-        table.to_csv(f"{path}.csv", index=False)
-        written.append(f"{path}.csv")
+        written += _save(fig, table, os.path.join(out_dir, f"{prefix}_{task}"))
     return written

@@ -208,14 +208,16 @@ def main(argv: list[str] | None = None) -> int:
         print(f"no results folder at {args.results}", file=sys.stderr)
         return 2
     out = args.out or args.results / "README.md"
-    text = render(scan(args.results))
-    if args.check:
+    return write_or_check(out, render(scan(args.results)), args.check, "torchrl_cvae.analysis.results_index")
+
+
+def write_or_check(out: Path, text: str, check: bool, module: str) -> int:
+    """A generated file: write ``text`` to ``out`` (0), or with ``check`` compare them (0 if
+    equal, else 1 with the command that regenerates it, ``python -m <module>``)."""
+    if check:
         if out.is_file() and out.read_text(encoding="utf-8") == text:
             return 0
-        print(
-            f"{out} is out of date: run `python -m torchrl_cvae.analysis.results_index`",
-            file=sys.stderr,
-        )
+        print(f"{out} is out of date: run `python -m {module}`", file=sys.stderr)
         return 1
     out.write_text(text, encoding="utf-8")
     print(f"wrote {out} ({len(text.splitlines())} lines)")

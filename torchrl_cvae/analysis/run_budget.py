@@ -38,6 +38,8 @@ from pathlib import Path
 
 from omegaconf import OmegaConf
 
+from torchrl_cvae.analysis.results_index import write_or_check
+
 HEADER = """\
 # Budget of the planned runs
 
@@ -248,15 +250,7 @@ def main(argv: list[str] | None = None) -> int:
     conf = Path(__file__).resolve().parents[1] / "pipeline" / "conf"
     text = render(plan_rows(plan, args.results, measured_costs(args.results), conf))
     out = args.out or args.results / "BUDGET.md"
-    if args.check:
-        if out.is_file() and out.read_text(encoding="utf-8") == text:
-            return 0
-        print(f"{out} is out of date: run `python -m torchrl_cvae.analysis.run_budget`",
-              file=sys.stderr)
-        return 1
-    out.write_text(text, encoding="utf-8")
-    print(f"wrote {out} ({len(text.splitlines())} lines)")
-    return 0
+    return write_or_check(out, text, args.check, "torchrl_cvae.analysis.run_budget")
 
 
 if __name__ == "__main__":
