@@ -37,6 +37,6 @@ written() {  # what the runs wrote: their folders, sweep records and logs
   to=$(target "$file")
   mkdir -p "$dst/$(dirname "$to")" && cp "$src/$file" "$dst/$to"
 done
-grep -rlF "$worktree" "$dst" | while read -r file; do
+{ grep -rlF "$worktree" "$dst" || true; } | while read -r file; do  # none: nothing to rewrite
   sed -i "s#$worktree/##g; s#$worktree#.#g" "$file"
 done
