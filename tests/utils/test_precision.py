@@ -210,3 +210,25 @@ def test_the_compiled_sac_update_runs_under_bf16():
     assert compiled.compiled  # no fallback to eager under autocast
     for key in ("loss_actor", "loss_qvalue", "loss_alpha"):
         torch.testing.assert_close(out[key], eager[key], rtol=RTOL, atol=ATOL)
+
+
+
+def test_weights_updated_inside_one_bf16_region_are_used_by_the_next_forward():
+    # A phase runs many optimiser steps inside one autocast region. With autocast's cast cache
+    # every forward would use the bfloat16 copy of the first step's weights, and nothing would
+    # learn (a model-training round stopped early with the error of the zero-change predictor)
+    torch.manual_seed(0)
+    x, net = torch.randn(256, 4), torch.nn.Linear(4, 1)
+    y = x @ torch.tensor([[1.0], [-2.0], [0.5], [3.0]])
+    optim = torch.optim.Adam(net.parameters(), lr=0.05)
+    with autocast("bf16", "cpu"):
+        outputs = []
+        for _ in range(100):
+            out = net(x)
+            outputs.append(out.detach().float())
+            loss = (out.float() - y).pow(2).mean()
+            optim.zero_grad()
+            loss.backward()
+            optim.step()
+    assert not torch.equal(outputs[0], outputs[1])  # the second forward saw the updated weights
+    assert (outputs[-1] - y).pow(2).mean() < 0.05 * (outputs[0] - y).pow(2).mean()

@@ -37,7 +37,10 @@ def autocast(precision: str, device: torch.device | str) -> contextlib.AbstractC
         raise ValueError(f"precision must be one of {PRECISIONS}, got {precision!r}.")
     if precision == "fp32":
         return contextlib.nullcontext()
-    return torch.autocast(torch.device(device).type, dtype=torch.bfloat16)
+    # No cast cache: autocast keeps the bfloat16 copy of a weight for the whole region, and a
+    # phase's region spans many optimiser steps (a model-training round, G updates per env
+    # step), whose forward passes would then all use the weights of the first step.
+    return torch.autocast(torch.device(device).type, dtype=torch.bfloat16, cache_enabled=False)
 
 
 def _to_float32(module: nn.Module, inputs: tuple, output: torch.Tensor) -> torch.Tensor:
