@@ -18,4 +18,8 @@ hopper() {  # $1: algorithm, $2: comma-separated seeds
 }
 chain_a() { hopper sac 0,1,2,3,4; hopper cvae_mbpo 1,3; }
 chain_b() { hopper cvae_mbpo 0,2,4; }
+# MBPO, once a chain above has finished (the look into its early stopping found no defect). Run
+# this file from the main checkout inside the same worktree, so that the runs use its code:
+#   cd ../exp_b7a4d8a && PY=../main/.venv/bin/python bash ../main/results/paper150_hopper/queue.sh chain_c
+chain_c() { hopper mbpo 0,1,2,3,4; }
 if [ "$#" -gt 0 ]; then "$@"; fi
