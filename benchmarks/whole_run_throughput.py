@@ -1,4 +1,4 @@
-"""Whole training runs: seed-env-steps per second per core, fp32 and bf16, S seeds in one process. Not a test.
+"""Whole training runs: seed-env-steps/s per core, fp32 and bf16, S seeds in a process. Not a test.
 
 Issue 21's benchmark. Each cell is a real training run of the pipeline (``python -m
 torchrl_cvae.pipeline``), timed over a window of its env steps from the ``wall_time`` column of

@@ -21,7 +21,13 @@ from scipy.stats import trim_mean
 
 from torchrl_cvae.analysis.figure_files import save_figure, seeds_label
 
-__all__ = ["curve_table", "final_returns", "iqm_with_interval", "plot_curves", "plot_final_returns"]
+__all__ = [
+    "curve_table",
+    "final_returns",
+    "iqm_with_interval",
+    "plot_curves",
+    "plot_final_returns",
+]
 
 
 def iqm_with_interval(
@@ -158,19 +164,20 @@ def plot_final_returns(
         table = final_returns(of_task, value, reps=reps)
         x = np.arange(len(table))
         fig, ax = plt.subplots(figsize=(1.2 + 1.1 * len(table), 3.6))
-        ax.bar(x - 0.2, table["mean"], width=0.4, color="C0", label="mean, min-max")
-        ax.errorbar(
-            x - 0.2, table["mean"], yerr=[table["mean"] - table["min"], table["max"] - table["mean"]],
-            fmt="none", color="k", capsize=3,
+        bars = (  # (offset, centre, low, high, colour, label)
+            (-0.2, table["mean"], table["min"], table["max"], "C0", "mean, min-max"),
+            (0.2, table.iqm, table.iqm_low, table.iqm_high, "C1", "IQM, 95 % interval"),
         )
-        ax.bar(x + 0.2, table.iqm, width=0.4, color="C1", label="IQM, 95 % interval")
-        ax.errorbar(
-            x + 0.2, table.iqm, yerr=[table.iqm - table.iqm_low, table.iqm_high - table.iqm],
-            fmt="none", color="k", capsize=3,
-        )
-        ticks = [f"{a}\n{seeds_label(n)}, {s:,}" for a, n, s in zip(
-            table.algorithm, table.seeds, table.env_steps
-        )]
+        for offset, centre, low, high, color, label in bars:
+            ax.bar(x + offset, centre, width=0.4, color=color, label=label)
+            ax.errorbar(
+                x + offset, centre, yerr=[centre - low, high - centre], fmt="none", color="k",
+                capsize=3,
+            )
+        ticks = [
+            f"{a}\n{seeds_label(n)}, {s:,}"
+            for a, n, s in zip(table.algorithm, table.seeds, table.env_steps)
+        ]
         ax.set_xticks(x, ticks, fontsize=7)
         ax.set(ylabel=ylabel, title=f"{task}: return at the end")
         ax.legend(fontsize=7)

@@ -208,7 +208,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"no results folder at {args.results}", file=sys.stderr)
         return 2
     out = args.out or args.results / "README.md"
-    return write_or_check(out, render(scan(args.results)), args.check, "torchrl_cvae.analysis.results_index")
+    text = render(scan(args.results))
+    return write_or_check(out, text, args.check, "torchrl_cvae.analysis.results_index")
 
 
 def write_or_check(out: Path, text: str, check: bool, module: str) -> int:

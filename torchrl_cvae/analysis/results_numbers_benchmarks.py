@@ -27,9 +27,10 @@ def run_label(name: str) -> str:
     return f"{precision}, S = {s[1:]}"
 
 
-def _share(cell: dict) -> str:
+def _policy_percent(cell: dict) -> str:
+    """The SAC phase's share of the window, in percent, mean over the cell's processes."""
     shares = [p["phase_share"].get("policy", 0.0) for p in cell["processes"]]
-    return f"{100 * sum(shares) / len(shares):.0f} %"
+    return f"{100 * sum(shares) / len(shares):.0f}"
 
 
 def _grid_rows(f: Files) -> dict[str, list[str]]:
@@ -42,7 +43,7 @@ def _grid_rows(f: Files) -> dict[str, list[str]]:
             f2(cell["seed_env_steps_per_s_per_core"]),
             f"{cell['ratio_to_today']:.2f}×",
             f1(cell["ms_per_env_step_and_seed"]),
-            _share(cell),
+            f"{_policy_percent(cell)} %",
         ]
     return out
 
@@ -92,10 +93,11 @@ def declared() -> list:
         ),
         Quote(
             PAGE,
-            "with S = 1 run the same code** (the loop of one lane); they differ by 0.93× to 1.08× "
-            "here, which is the machine's noise and the seeds' (`today`'s processes both ran seed "
-            "0, S = 1's seeds 0 and 1).",
-            lambda f: [GIVEN, f"{min(_s1_ratios(f)):.2f}", f"{max(_s1_ratios(f)):.2f}", GIVEN],
+            "with S = 1 run the same code** (the loop of one lane); they differ by 0.93× to "
+            "1.08× here, which is the machine's noise and the seeds' (`today`'s processes both "
+            "ran seed 0, S = 1's seeds 0 and 1).",
+            lambda f: [GIVEN, *(f"{r:.2f}" for r in (min(_s1_ratios(f)), max(_s1_ratios(f)))),
+                       GIVEN],
             why="S = 1: a cell of the benchmark",
         ),
         Quote(
@@ -107,7 +109,7 @@ def declared() -> list:
             lambda f: [
                 _ratio(f, "inverted_pendulum/cvae_mbpo/bf16/S1"),
                 GIVEN,
-                _share(f.json(GRID)["results"]["inverted_pendulum/cvae_mbpo/bf16/S1"])[:-2],
+                _policy_percent(f.json(GRID)["results"]["inverted_pendulum/cvae_mbpo/bf16/S1"]),
                 GIVEN,
                 GIVEN,
                 GIVEN,

@@ -114,7 +114,8 @@ def run_cost(rows: list[dict[str, str]], random_frames: int) -> tuple[float | No
             phase = "random" if steps <= random_frames else "learning"
             phases[phase].append(seconds / (steps - previous))
         previous = steps
-    return tuple(statistics.median(v) if v else None for v in phases.values())  # type: ignore
+    random, learning = (statistics.median(v) if v else None for v in phases.values())
+    return random, learning
 
 
 def measured_costs(results: Path) -> dict[str, Cost]:
