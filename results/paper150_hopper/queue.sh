@@ -22,4 +22,7 @@ chain_b() { hopper cvae_mbpo 0,2,4; }
 # this file from the main checkout inside the same worktree, so that the runs use its code:
 #   cd ../exp_b7a4d8a && PY=../main/.venv/bin/python bash ../main/results/paper150_hopper/queue.sh chain_c
 chain_c() { hopper mbpo 0,1,2,3,4; }
+# After the second shutdown (sac seeds 0-3 finished and copied; the rest lost their checkpoints):
+# sac seed 4 again, then chain_b; cvae_mbpo seeds 1 and 3 follow with `hopper cvae_mbpo 1,3`.
+chain_d() { hopper sac 4; chain_b; }
 if [ "$#" -gt 0 ]; then "$@"; fi
