@@ -46,7 +46,11 @@ def collect(num_steps: int, seed: int) -> TensorDictBase:
     """Random-policy Hopper-v5 transitions, episodes auto-reset."""
     env = TransformedEnv(GymEnv("Hopper-v5"), DoubleToFloat())
     env.set_seed(seed)
-    with torch.no_grad():
+    # The random actions are drawn from torch's global stream, which set_seed leaves alone:
+    # seeded here, in a fork so that the caller's stream is not moved, the data are the same
+    # in every invocation.
+    with torch.random.fork_rng(devices=[]), torch.no_grad():
+        torch.manual_seed(seed)
         return env.rollout(num_steps, break_when_any_done=False).select(
             "observation", "action", ("next", "observation"), ("next", "reward")
         )
