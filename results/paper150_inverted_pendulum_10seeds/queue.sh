@@ -15,12 +15,23 @@ PY=${PY:-../main/.venv/bin/python}
 EXP=results/paper150_inverted_pendulum_10seeds
 stacked() {  # $1: algorithm, $2: comma-separated seeds
     nice -n 19 $PY sota_scripts/cvae_mbpo.py task=inverted_pendulum algorithm="$1" "seeds=[$2]" \
-        total_frames=5000 threads=1 progress=false resume=auto \
+        total_frames=5000 checkpoint_every_epochs=1 threads=1 progress=false resume=auto \
         'run_dir='$EXP'/runs/${algorithm.name}/seed${seed}' \
         >> $EXP/run_"$1"_"${2//,/_}".log 2>&1
 }
 chain_a() {
     for algorithm in cvae_mbpo mbpo sac cvae_no_adapt ampo; do stacked $algorithm 0,1,2,3,4; done
+    for algorithm in cvae_mbpo mbpo sac cvae_no_adapt ampo; do stacked $algorithm 5,6,7,8,9; done
+}
+# As run since 2026-12-22 08:10 UTC (the order of the runs issue: Reacher3D and Pusher before the
+# 10-seed runs), with a checkpoint every epoch (chain_a checkpointed every 4th): chain_b, the
+# learning-unchanged check's three algorithms; then Reacher3D and Pusher on this core; then
+# chain_c, the rest. Run this file from the main checkout inside the worktree, so
+# that the runs use its code:
+#   cd ../exp_9b9074e && PY=../main/.venv/bin/python bash ../main/$EXP/queue.sh chain_b
+chain_b() { for algorithm in cvae_mbpo mbpo sac; do stacked $algorithm 0,1,2,3,4; done; }
+chain_c() {
+    for algorithm in cvae_no_adapt ampo; do stacked $algorithm 0,1,2,3,4; done
     for algorithm in cvae_mbpo mbpo sac cvae_no_adapt ampo; do stacked $algorithm 5,6,7,8,9; done
 }
 if [ "$#" -gt 0 ]; then "$@"; fi
