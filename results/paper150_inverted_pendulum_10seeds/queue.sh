@@ -23,7 +23,7 @@ chain_a() {
     for algorithm in cvae_mbpo mbpo sac cvae_no_adapt ampo; do stacked $algorithm 0,1,2,3,4; done
     for algorithm in cvae_mbpo mbpo sac cvae_no_adapt ampo; do stacked $algorithm 5,6,7,8,9; done
 }
-# As run since 2026-12-22 08:10 UTC (the order of the runs issue: Reacher3D and Pusher before the
+# As run since 2026-12-22 08:09 UTC (the order of the runs issue: Reacher3D and Pusher before the
 # 10-seed runs), with a checkpoint every epoch (chain_a checkpointed every 4th): chain_b, the
 # learning-unchanged check's three algorithms; then Reacher3D and Pusher on this core; then
 # chain_c, the rest. Run this file from the main checkout inside the worktree, so
