@@ -13,6 +13,7 @@ import pandas as pd
 import pytest
 
 from torchrl_cvae.analysis import results_numbers as rn
+from torchrl_cvae.analysis.results_numbers import cli
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -219,7 +220,8 @@ def test_formats():
 def test_main_check_fails_on_a_mismatch(tmp_path, monkeypatch, capsys):
     files = _files(tmp_path)
     (tmp_path / "page.md").write_text(PAGE.replace("| `a` | 1.5 |", "| `a` | 1.4 |"))
-    monkeypatch.setattr(rn, "declarations", lambda: (_declared(), [rn.Scope("page.md")]))
+    # main looks the declarations up in its own module, the command line's
+    monkeypatch.setattr(cli, "declarations", lambda: (_declared(), [rn.Scope("page.md")]))
     assert rn.main(["--check", "--root", str(files.root)]) == 1
     assert "page says '1.4', files say '1.5'" in capsys.readouterr().out
     (tmp_path / "page.md").write_text(PAGE)

@@ -1,4 +1,4 @@
-"""The numbers of the whole-run benchmark in ``docs/benchmarks.md``, for :mod:`.results_numbers`.
+"""The numbers of the whole-run benchmark in ``docs/benchmarks.md``.
 
 The tables of the section "Whole runs" are recomputed from the JSON files of
 ``benchmarks/whole_run_throughput.py``: per cell its seed-env-steps per second per core, its ratio
@@ -96,8 +96,11 @@ def declared() -> list:
             "with S = 1 run the same code** (the loop of one lane); they differ by 0.93× to "
             "1.08× here, which is the machine's noise and the seeds' (`today`'s processes both "
             "ran seed 0, S = 1's seeds 0 and 1).",
-            lambda f: [GIVEN, *(f"{r:.2f}" for r in (min(_s1_ratios(f)), max(_s1_ratios(f)))),
-                       GIVEN],
+            lambda f: [
+                GIVEN,
+                *(f"{r:.2f}" for r in (min(_s1_ratios(f)), max(_s1_ratios(f)))),
+                GIVEN,
+            ],
             why="S = 1: a cell of the benchmark",
         ),
         Quote(

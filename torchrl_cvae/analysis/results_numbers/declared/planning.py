@@ -1,4 +1,4 @@
-"""The planning experiment's numbers (``results/planning_mpc``), for :mod:`.results_numbers`.
+"""The planning experiment's numbers (``results/planning_mpc``).
 
 Both tables that quote it, the record's and the one in ``docs/pipelines.md``, are recomputed from
 the JSON reports of ``examples/planning_mpc.py``: a seed's return is the mean of its evaluation
