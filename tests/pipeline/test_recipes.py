@@ -144,6 +144,22 @@ def test_gated_rollouts_log_what_they_keep_and_resume_exactly(tmp_path, algorith
         assert rounds["model/rollout_threshold"].notna().all()
 
 
+@pytest.mark.slow
+def test_a_gate_that_keeps_nothing_leaves_sac_on_real_data_and_skips_adaptation(tmp_path):
+    # ξ far below 1: κ is under every step-1 uncertainty, so no branch is kept. The model buffer
+    # stays empty, the SAC batches are all real (sample_mixed), and MMD adaptation has no
+    # simulated data to pull, so it does not run; the run finishes.
+    cvae_mbpo.train(
+        cfg_of(
+            "cvae_mbpo", tmp_path, "gate=macura", "gate.xi=1e-6", "task.rollout_schedule=[1,15,3,3]"
+        )
+    )
+    rounds = csv_without_times(tmp_path).dropna(subset=["model/rollout_kept_share"])
+    assert len(rounds) and (rounds["model/rollout_kept_share"] == 0).all()
+    assert (rounds["model/buffer_size"] == 0).all() and rounds["model/mmd_last"].isna().all()
+    assert (rounds["policy/updates"] > 0).all()
+
+
 def test_gate_config_errors():
     with pytest.raises(ConfigError, match="gate=macura gates model rollouts; algorithm=sac"):
         cfg_of("sac", "run", "gate=macura")

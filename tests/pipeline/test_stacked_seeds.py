@@ -271,6 +271,8 @@ def test_a_nan_from_one_seeds_env_counts_and_fails_that_seed_alone(tmp_path, mon
         cvae_mbpo.train_lanes(lanes_of(tmp_path, "algorithm=sac", "max_nonfinite_env_steps=2"))
     assert status(tmp_path / "seed1")["state"] == "failed"
     assert "returned 3 non-finite transitions" in status(tmp_path / "seed1")["error"]
+    log = (tmp_path / "seed1" / "run.log").read_text()  # no console of its own: the traceback
+    assert "the run failed:\nTraceback" in log and "FloatingPointError: the real env" in log
     counted = csv_without_times(tmp_path / "seed1")["train/nonfinite_env_steps"].tolist()
     assert counted == [50 // 37, 100 // 37]  # rows until the third, at step 111
     assert status(tmp_path / "seed0")["state"] == "finished"

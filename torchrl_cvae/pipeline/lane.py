@@ -83,8 +83,9 @@ class Lane:
 
     def fail(self, err: Exception) -> None:
         """Record ``err`` as this lane's end, as a single run would (``failed`` and the error's
-        first line in ``status.json``)."""
+        first line in ``status.json``, the traceback in ``run.log``)."""
         self.stage, self.error = "failed", err
+        self.guard.log_failure(err)
         self._recording.__exit__(type(err), err, err.__traceback__)
 
     def finish(self) -> None:

@@ -62,6 +62,20 @@ class RunGuard:
         :meth:`running`): for runs that share a process, each around its own work."""
         return _routed_to(self._log_handler)
 
+    def log_failure(self, err: BaseException) -> None:
+        """``err`` with its traceback in ``run.log`` (inside :meth:`running`): a run that shares
+        its process with other seeds has no traceback of its own on the console."""
+        record = logging.LogRecord(
+            "torchrl_cvae",
+            logging.ERROR,
+            __file__,
+            0,
+            "the run failed:",
+            None,
+            (type(err), err, err.__traceback__),
+        )
+        self._log_handler.handle(record)
+
     def check_stop(self) -> None:
         """Stop here if a SIGTERM arrived that library code swallowed."""
         self.status.raise_if_terminated()

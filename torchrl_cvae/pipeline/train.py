@@ -216,11 +216,14 @@ def run_loop(lanes: Sequence[Lane]) -> None:
                         )
                         fake, dropped = drop_nonfinite(imagined)
                         loop.nonfinite_predictions += dropped
-                        lane.model_rb.extend(fake)
+                        if len(fake):  # a gate may keep nothing; a fresh buffer takes no 0 rows
+                            lane.model_rb.extend(fake)
                     loop.model_metrics |= dict(rollout_metrics, rollout_length=k)
                     loop.model_rounds += 1
-                    # Model adaptation: simulated (s, a) features pulled towards real ones.
-                    if recipe.adapter is not None and cadence.should_adapt(epoch):
+                    # Model adaptation: simulated (s, a) features pulled towards real ones
+                    # (none yet if every rollout so far was gated away).
+                    adapting = recipe.adapter is not None and cadence.should_adapt(epoch)
+                    if adapting and len(lane.model_rb):
                         with lane.timer("adapt"), precision():
                             simulated = lane.model_rb[:].select("observation", "action")
                             loop.model_metrics |= recipe.adapter.adapt(
