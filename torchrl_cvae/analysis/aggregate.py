@@ -1,7 +1,8 @@
 """A sweep's results: returns at fixed env steps, env steps to a threshold, IQM, learning curves.
 
     python -m torchrl_cvae.analysis.aggregate results/paper150 --out results/paper150/aggregate
-    python -m torchrl_cvae.analysis.aggregate runs/ --steps 2500 5000 --threshold reacher=-20 --seeds 0 1 2
+    python -m torchrl_cvae.analysis.aggregate runs/ --steps 2500 5000 --threshold reacher=-20 \
+        --seeds 0 1 2
 
 Reads every run folder under the given paths (``config.yaml`` for task, algorithm, gate and seed;
 ``metrics.csv`` for the evaluation returns) and writes into ``--out``:
@@ -34,16 +35,19 @@ Reads every run folder under the given paths (``config.yaml`` for task, algorith
 from __future__ import annotations
 
 import argparse
+import contextlib
 import glob
 import math
 import os
 import sys
+from collections.abc import Iterator
 
 import numpy as np
 import pandas as pd
+from omegaconf import OmegaConf
+
 from torchrl_cvae.analysis.curve_figures import plot_curves, plot_final_returns
 from torchrl_cvae.analysis.figure_files import command_of
-from omegaconf import OmegaConf
 from torchrl_cvae.pipeline.provenance import read_provenance
 
 #: Returns that count as solved, by task (150-step episodes: InvertedPendulum's maximum is 150).
@@ -275,6 +279,19 @@ def normalized_scores(
     return scores, steps, {a: len(seeds[a]) for a in algorithms}
 
 
+@contextlib.contextmanager
+def seeded_numpy(seed: int) -> Iterator[None]:
+    """NumPy's global generator seeded with ``seed`` in the block, and put back after it:
+    rliable's stratified bootstrap draws from it whatever ``random_state`` says, so a table is
+    the same each time only with both seeded."""
+    state = np.random.get_state()
+    np.random.seed(seed)
+    try:
+        yield
+    finally:
+        np.random.set_state(state)
+
+
 def iqm_table(
     runs: pd.DataFrame, fractions: tuple[float, ...] = (1.0,), reps: int = 20_000, seed: int = 0
 ) -> pd.DataFrame:
@@ -286,19 +303,13 @@ def iqm_table(
     rows = []
     for fraction in fractions:
         scores, steps, n_seeds = normalized_scores(runs, fraction)
-        # rliable's stratified bootstrap draws from NumPy's global generator whatever
-        # random_state says: seed that too (and put it back), so a table is the same each time.
-        global_state = np.random.get_state()
-        np.random.seed(seed)
-        try:
+        with seeded_numpy(seed):
             point, interval = rly.get_interval_estimates(
                 scores,
                 lambda x: np.array([metrics.aggregate_iqm(x)]),
                 reps=reps,
                 random_state=np.random.RandomState(seed),
             )
-        finally:
-            np.random.set_state(global_state)
         rows += [
             dict(
                 at_steps=" ".join(f"{t}:{s}" for t, s in steps.items()),
