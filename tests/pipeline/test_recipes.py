@@ -105,7 +105,7 @@ def test_the_loop_has_no_per_algorithm_code():
     model_branches = [b for b in branches if "recipe." in b]
     assert model_branches == [
         "recipe.has_world_model and cadence.should_train_model(env_steps)",
-        "recipe.adapter is not None and cadence.should_adapt(epoch)",
+        "recipe.adapter is not None and cadence.should_adapt(epoch) and len(lane.model_rb)",
     ], model_branches
     assert not [b for b in branches if "cfg.model" in b or "cfg.policy" in b or "algorithm" in b]
 

@@ -222,8 +222,11 @@ def run_loop(lanes: Sequence[Lane]) -> None:
                     loop.model_rounds += 1
                     # Model adaptation: simulated (s, a) features pulled towards real ones
                     # (none yet if every rollout so far was gated away).
-                    adapting = recipe.adapter is not None and cadence.should_adapt(epoch)
-                    if adapting and len(lane.model_rb):
+                    if (
+                        recipe.adapter is not None
+                        and cadence.should_adapt(epoch)
+                        and len(lane.model_rb)
+                    ):
                         with lane.timer("adapt"), precision():
                             simulated = lane.model_rb[:].select("observation", "action")
                             loop.model_metrics |= recipe.adapter.adapt(
