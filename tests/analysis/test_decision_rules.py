@@ -45,12 +45,10 @@ def test_steps_to_threshold_counts_never_and_failed_as_the_budget_plus_one_evalu
     write_run(tmp_path, "inverted_pendulum", "cvae_mbpo", 0, reaching_at(1000))
     write_run(tmp_path, "inverted_pendulum", "cvae_mbpo", 1, reaching_at(None))
     write_run(tmp_path, "inverted_pendulum", "cvae_mbpo", 2, reaching_at(500)[:4], state="failed")
-    steps = dr.steps_to_threshold(load_runs([str(tmp_path)]), 140.0)
-    assert steps.to_dict() == {
-        ("cvae_mbpo", 0): 1000,
-        ("cvae_mbpo", 1): 5250,
-        ("cvae_mbpo", 2): 5250,
-    }
+    table = dr.steps_to_threshold(load_runs([str(tmp_path)]), 140.0)
+    assert table.steps.tolist() == [1000, math.inf, math.inf]  # seed 2 reached 500, then failed
+    assert dr.ranked_steps(table, 5000).tolist() == [1000, 5250, 5250]
+    assert dr.ranked_steps(table, 750).tolist() == [1000, 1000, 1000]  # read at 750: none by then
 
 
 def test_a_run_still_going_stops_the_rule_with_its_folder(tmp_path):
@@ -178,3 +176,17 @@ def test_probability_of_improvement_is_one_when_every_run_ends_higher(tmp_path):
     assert poi["mbpo"] == {"point": 1.0, "low": 1.0, "high": 1.0}
     # by hand over the 16 pairs of final returns -5..-8 against -5..-8: 6 wins, 4 ties, 6 losses
     assert poi["sac"]["point"] == pytest.approx((6 + 4 / 2) / 16)
+
+
+def test_a_baseline_with_a_shorter_budget_is_compared_at_that_budget(tmp_path):
+    # cvae_mbpo reaches at 3,000 of 5,000; ddpg ran to 2,000 only and never reached: read at
+    # 2,000, both sides count 2,250, a tie, not a cvae_mbpo loss
+    for seed in range(6):
+        write_run(tmp_path, "inverted_pendulum", "cvae_mbpo", seed, reaching_at(3000))
+        write_run(
+            tmp_path, "inverted_pendulum", "ddpg", seed, reaching_at(None)[:8], total_frames=2000
+        )
+    (c,), verdict = dr.claim_a(load_runs([str(tmp_path)]))
+    assert c.read_at == 2000 and c.median_method == c.median_other == 2250
+    assert not c.rejects and not c.reverse_rejects
+    assert "both are read at 2,000 env steps" in dr.markdown([c], verdict)

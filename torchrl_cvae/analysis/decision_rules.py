@@ -11,15 +11,16 @@ Claims (a), (c) and (e) state their test before the runs (``docs/results/claim-{
 rather than writes it. Each command prints a markdown table of the comparisons and the verdict,
 and with ``--out`` writes them (``claim_<x>.md``, ``claim_<x>.json``) with the command.
 
-* **Claims (a) and (c).** The unit is the seed; its speed is the env steps of its first
-  evaluation whose mean return reaches the task's threshold (:data:`THRESHOLDS`). A run that never
-  does, or that stopped on an error (``status.json`` says ``failed``), counts as its budget plus
-  one evaluation interval (``total_frames + eval_every``), so it ranks behind every run that did.
-  The rule reads the runs once they have all finished: a run that is still going (or was killed
-  before its budget) stops the command with its folder named. Each comparison is a one-sided
-  Mann-Whitney U test (:func:`scipy.stats.mannwhitneyu`, ``alternative="less"``, CVAE-MBPO
-  first), with Holm's correction over the comparisons at a family-wise
-  :data:`ALPHA`; the reverse tests (the other method faster) are corrected the same way.
+* **Claims (a) and (c).** The unit is the seed; its speed is the env steps of its first evaluation
+  whose mean return reaches the task's threshold (:data:`THRESHOLDS`). A run that never does, or
+  that stopped on an error (``status.json`` says ``failed``), counts as its budget plus one
+  evaluation interval (``total_frames + eval_every``), so it ranks behind every run that did. Where
+  the two sides of a comparison ran to different budgets, both are read at the shorter one
+  (``read_at`` in the table). The rule reads the runs once they have all finished: a run that is
+  still going (or was killed before its budget) stops the command with its folder named. Each
+  comparison is a one-sided Mann-Whitney U test (:func:`scipy.stats.mannwhitneyu`,
+  ``alternative="less"``, CVAE-MBPO first), with Holm's correction over the comparisons at a
+  family-wise :data:`ALPHA`; the reverse tests (the other method faster) are corrected the same way.
   Claim (a) compares ``cvae_mbpo`` with ``mbpo``, ``ampo``, ``sac`` and ``ddpg`` on every task
   given; claim (c) compares it with ``cvae_no_adapt`` on every task given, and decides on Swimmer.
   Beside the verdict, not deciding: rliable's probability of improvement with its 95 % interval
@@ -66,6 +67,7 @@ __all__ = [
     "fell_back",
     "holm",
     "main",
+    "ranked_steps",
     "probability_of_improvement",
     "steps_to_threshold",
     "within_steps",
@@ -99,6 +101,7 @@ class Comparison:
     p_reverse: float  # one-sided: the other lower
     p_holm: float = math.nan
     p_reverse_holm: float = math.nan
+    read_at: int | None = None  # the shorter budget, where the two sides ran to different ones
 
     @property
     def rejects(self) -> bool:
@@ -126,12 +129,13 @@ def holm(pvalues: Sequence[float]) -> list[float]:
     return adjusted
 
 
-def steps_to_threshold(runs: pd.DataFrame, threshold: float) -> pd.Series:
+def steps_to_threshold(runs: pd.DataFrame, threshold: float) -> pd.DataFrame:
     """Per (algorithm, seed) of ``runs`` (:func:`~torchrl_cvae.analysis.aggregate.load_runs`,
-    one task): the env steps of the first evaluation with a return of at least ``threshold``;
-    ``total_frames + eval_every`` for a run that never reached it or that failed. A run that has
-    not finished is an error: the rule is applied to finished runs only."""
-    out, unfinished = {}, []
+    one task): ``steps``, the env steps of the first evaluation with a return of at least
+    ``threshold`` (``inf`` for a run that never reached it or that failed), and the run's
+    ``budget`` (``total_frames``) and ``eval_every``. A run that has not finished is an error: the
+    rule is applied to finished runs only."""
+    rows, unfinished = {}, []
     for (algorithm, seed), run in runs.groupby(["algorithm", "seed"]):
         run_dir = run.run_dir.iloc[0]
         cfg = OmegaConf.load(os.path.join(run_dir, "config.yaml"))
@@ -141,27 +145,51 @@ def steps_to_threshold(runs: pd.DataFrame, threshold: float) -> pd.Series:
             unfinished.append(f"{run_dir} ({state or 'no status.json'})")
             continue
         hit = run[run["return"] >= threshold].env_steps
-        never = cfg.total_frames + cfg.eval_every
-        out[(algorithm, int(seed))] = never if state == "failed" or hit.empty else int(hit.min())
+        steps = math.inf if state == "failed" or hit.empty else float(hit.min())
+        rows[(algorithm, int(seed))] = (steps, cfg.total_frames, cfg.eval_every)
     if unfinished:
         raise SystemExit(
             "the rule reads finished runs only; not finished: " + ", ".join(sorted(unfinished))
         )
-    return pd.Series(out, dtype=float).rename_axis(["algorithm", "seed"])
+    table = pd.DataFrame.from_dict(rows, orient="index", columns=["steps", "budget", "eval_every"])
+    table.index = pd.MultiIndex.from_tuples(table.index, names=["algorithm", "seed"])
+    return table
 
 
-def _compare(task: str, method: np.ndarray, other: np.ndarray, other_name: str) -> Comparison:
+def ranked_steps(table: pd.DataFrame, budget: int) -> np.ndarray:
+    """The rule's value of each run of ``table`` (:func:`steps_to_threshold`) read at ``budget``:
+    its steps to threshold, or ``budget + eval_every`` if it did not reach the threshold by then,
+    so that it ranks behind every run that did."""
+    never = budget + table.eval_every.to_numpy()
+    steps = table.steps.to_numpy()
+    return np.where(steps <= budget, steps, never)
+
+
+def _test(task: str, x: np.ndarray, y: np.ndarray, other: str, **fields) -> Comparison:
+    # One-sided both ways: cvae_mbpo's values lower, and the other's.
     return Comparison(
         task=task,
         method=METHOD,
-        other=other_name,
-        n_method=len(method),
-        n_other=len(other),
-        median_method=float(np.median(method)),
-        median_other=float(np.median(other)),
-        p=float(stats.mannwhitneyu(method, other, alternative="less").pvalue),
-        p_reverse=float(stats.mannwhitneyu(other, method, alternative="less").pvalue),
+        other=other,
+        n_method=len(x),
+        n_other=len(y),
+        median_method=float(np.median(x)),
+        median_other=float(np.median(y)),
+        p=float(stats.mannwhitneyu(x, y, alternative="less").pvalue),
+        p_reverse=float(stats.mannwhitneyu(y, x, alternative="less").pvalue),
+        **fields,
     )
+
+
+def _compare(task: str, method: pd.DataFrame, other: pd.DataFrame, name: str) -> Comparison:
+    # Both sides read at the shorter budget, where they differ (DDPG's older, shorter runs):
+    # otherwise a short run that never got there would rank ahead of a long one that got there
+    # late.
+    budgets = {*method.budget, *other.budget}
+    budget = min(budgets)
+    read_at = int(budget) if len(budgets) > 1 else None
+    x, y = ranked_steps(method, budget), ranked_steps(other, budget)
+    return _test(task, x, y, name, read_at=read_at)
 
 
 def _corrected(comparisons: list[Comparison]) -> list[Comparison]:
@@ -185,9 +213,7 @@ def _speed_comparisons(runs: pd.DataFrame, others: Sequence[str]) -> list[Compar
             raise SystemExit(f"no {METHOD} runs on {task}")
         for other in others:
             if other in have:
-                comparisons.append(
-                    _compare(task, steps[METHOD].to_numpy(), steps[other].to_numpy(), other)
-                )
+                comparisons.append(_compare(task, steps.loc[METHOD], steps.loc[other], other))
     return _corrected(comparisons)
 
 
@@ -297,7 +323,7 @@ def claim_e(trajectories: Sequence[dict]) -> tuple[list[Comparison], str]:
     missing = {METHOD, "mbpo"} - set(per_seed)
     if missing:
         raise SystemExit(f"claim (e) compares {METHOD} with mbpo; no runs of {sorted(missing)}")
-    c = _compare(
+    c = _test(
         "reacher",
         np.array(list(per_seed[METHOD].values())),
         np.array(list(per_seed["mbpo"].values())),
@@ -321,6 +347,14 @@ def markdown(comparisons: Sequence[Comparison], verdict: str) -> str:
             f"{c.median_other:,.1f} | {c.p:.4f} | {c.p_holm:.4f} | {c.p_reverse_holm:.4f} | "
             f"{'yes' if c.rejects else 'no'} |"
         )
+    notes = [
+        f"`{c.other}` on {c.task} ran to another budget than `{METHOD}`: both are read at "
+        f"{c.read_at:,} env steps."
+        for c in comparisons
+        if c.read_at is not None
+    ]
+    if notes:
+        lines += ["", *(f"- {note}" for note in notes)]
     return "\n".join(lines) + f"\n\n**Verdict by the rule:** {verdict}.\n"
 
 
