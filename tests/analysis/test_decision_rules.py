@@ -55,7 +55,19 @@ def test_a_run_still_going_stops_the_rule_with_its_folder(tmp_path):
     write_run(tmp_path, "inverted_pendulum", "cvae_mbpo", 0, reaching_at(1000))
     write_run(tmp_path, "inverted_pendulum", "mbpo", 0, reaching_at(None)[:5], state="running")
     with pytest.raises(SystemExit, match=r"not finished: .*mbpo/seed0 \(running\)"):
-        dr.claim_a(load_runs([str(tmp_path)]))
+        dr.steps_to_threshold(load_runs([str(tmp_path)]), 140.0)
+
+
+def test_every_comparison_the_rule_names_needs_runs(tmp_path):
+    for algorithm in ("cvae_mbpo", "mbpo", "sac"):
+        write_run(tmp_path, "inverted_pendulum", algorithm, 0, reaching_at(1000))
+    runs = load_runs([str(tmp_path)])
+    with pytest.raises(SystemExit, match=r"not given: ampo on inverted_pendulum, ddpg on "):
+        dr.claim_a(runs, ("inverted_pendulum",))
+    with pytest.raises(
+        SystemExit, match=r"ddpg on inverted_pendulum, cvae_mbpo on reacher, mbpo on reacher"
+    ):
+        dr.claim_a(runs)  # the rule's tasks: InvertedPendulum and Reacher
 
 
 def test_claim_a_supported_only_when_every_comparison_rejects(tmp_path):
@@ -64,26 +76,26 @@ def test_claim_a_supported_only_when_every_comparison_rejects(tmp_path):
             tmp_path, "inverted_pendulum", "cvae_mbpo", seed, reaching_at(500 + 250 * (seed % 3))
         )
         write_run(tmp_path, "inverted_pendulum", "mbpo", seed, reaching_at(2000 + 250 * (seed % 4)))
-        write_run(tmp_path, "inverted_pendulum", "sac", seed, reaching_at(None))
-    comparisons, verdict = dr.claim_a(load_runs([str(tmp_path)]))
-    assert [c.other for c in comparisons] == ["mbpo", "sac"]  # baselines without runs are absent
+        for never in ("ampo", "sac", "ddpg"):
+            write_run(tmp_path, "inverted_pendulum", never, seed, reaching_at(None))
+    comparisons, verdict = dr.claim_a(load_runs([str(tmp_path)]), ("inverted_pendulum",))
+    assert [c.other for c in comparisons] == ["mbpo", "ampo", "sac", "ddpg"]
     assert verdict == "supported"
-    mbpo, sac = comparisons
+    mbpo, _, sac, _ = comparisons
     cvae = [500, 750, 1000, 500, 750, 1000, 500, 750, 1000, 500]  # by hand: seed % 3
     assert sac.p == stats.mannwhitneyu(cvae, [5250] * 10, alternative="less").pvalue
     assert (sac.median_method, sac.median_other, sac.n_method, sac.n_other) == (750, 5250, 10, 10)
-    # Holm with m = 2: the smaller p doubled; the larger, at least that
-    low, high = sorted((mbpo, sac), key=lambda c: c.p)
-    assert low.p_holm == pytest.approx(2 * low.p)
-    assert high.p_holm == pytest.approx(max(2 * low.p, high.p))
+    assert [c.p_holm for c in comparisons] == dr.holm([c.p for c in comparisons])
+    assert min(c.p_holm for c in comparisons) == pytest.approx(4 * min(c.p for c in comparisons))
 
 
 def test_claim_a_is_contradicted_by_a_faster_baseline_and_undecided_on_a_tie(tmp_path):
     for seed in range(8):
         write_run(tmp_path, "inverted_pendulum", "cvae_mbpo", seed, reaching_at(2500))
         write_run(tmp_path, "inverted_pendulum", "sac", seed, reaching_at(500))
-        write_run(tmp_path, "inverted_pendulum", "mbpo", seed, reaching_at(2500))
-    comparisons, verdict = dr.claim_a(load_runs([str(tmp_path)]))
+        for tie in ("mbpo", "ampo", "ddpg"):
+            write_run(tmp_path, "inverted_pendulum", tie, seed, reaching_at(2500))
+    comparisons, verdict = dr.claim_a(load_runs([str(tmp_path)]), ("inverted_pendulum",))
     assert verdict == "contradicted against sac on inverted_pendulum"
     tie = next(c for c in comparisons if c.other == "mbpo")
     assert not tie.rejects and not tie.reverse_rejects
@@ -96,11 +108,11 @@ def test_claim_c_is_decided_on_swimmer(tmp_path):
         write_run(tmp_path, "inverted_pendulum", "cvae_mbpo", seed, reaching_at(1000))
         write_run(tmp_path, "inverted_pendulum", "cvae_no_adapt", seed, reaching_at(1000))
     runs = load_runs([str(tmp_path)])
-    comparisons, verdict = dr.claim_c(runs)
+    comparisons, verdict = dr.claim_c(runs, ("inverted_pendulum", "swimmer"))
     assert [c.task for c in comparisons] == ["inverted_pendulum", "swimmer"]
     assert verdict == "supported"  # Swimmer rejects; no task's reverse test does
     with pytest.raises(SystemExit, match="decided on Swimmer"):
-        dr.claim_c(runs[runs.task != "swimmer"])
+        dr.claim_c(runs, ("inverted_pendulum",))
 
 
 def test_fell_back_counts_seeds_below_the_threshold_after_reaching_it(tmp_path):
@@ -143,7 +155,7 @@ def test_the_command_writes_the_table_and_the_json(tmp_path, capsys):
     for seed in range(5):
         write_run(tmp_path / "runs", "swimmer", "cvae_mbpo", seed, reaching_at(750, "swimmer"))
         write_run(tmp_path / "runs", "swimmer", "cvae_no_adapt", seed, reaching_at(3000, "swimmer"))
-    dr.main(["c", str(tmp_path / "runs"), "--out", str(tmp_path / "out")])
+    dr.main(["c", str(tmp_path / "runs"), "--tasks", "swimmer", "--out", str(tmp_path / "out")])
     assert "**Verdict by the rule:** supported." in capsys.readouterr().out
     saved = json.loads((tmp_path / "out" / "claim_c.json").read_text())
     assert saved["verdict"] == "supported" and saved["alpha"] == 0.05
@@ -186,7 +198,11 @@ def test_a_baseline_with_a_shorter_budget_is_compared_at_that_budget(tmp_path):
         write_run(
             tmp_path, "inverted_pendulum", "ddpg", seed, reaching_at(None)[:8], total_frames=2000
         )
-    (c,), verdict = dr.claim_a(load_runs([str(tmp_path)]))
+        for other in ("mbpo", "ampo", "sac"):
+            write_run(tmp_path, "inverted_pendulum", other, seed, reaching_at(3000))
+    comparisons, verdict = dr.claim_a(load_runs([str(tmp_path)]), ("inverted_pendulum",))
+    *same_budget, c = comparisons
+    assert all(o.read_at is None for o in same_budget)
     assert c.read_at == 2000 and c.median_method == c.median_other == 2250
     assert not c.rejects and not c.reverse_rejects
-    assert "both are read at 2,000 env steps" in dr.markdown([c], verdict)
+    assert "`ddpg` on inverted_pendulum ran to another budget" in dr.markdown(comparisons, verdict)

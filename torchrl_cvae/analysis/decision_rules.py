@@ -21,8 +21,9 @@ and with ``--out`` writes them (``claim_<x>.md``, ``claim_<x>.json``) with the c
   comparison is a one-sided Mann-Whitney U test (:func:`scipy.stats.mannwhitneyu`,
   ``alternative="less"``, CVAE-MBPO first), with Holm's correction over the comparisons at a
   family-wise :data:`ALPHA`; the reverse tests (the other method faster) are corrected the same way.
-  Claim (a) compares ``cvae_mbpo`` with ``mbpo``, ``ampo``, ``sac`` and ``ddpg`` on every task
-  given; claim (c) compares it with ``cvae_no_adapt`` on every task given, and decides on Swimmer.
+  Claim (a) compares ``cvae_mbpo`` with ``mbpo``, ``ampo``, ``sac`` and ``ddpg`` on
+  InvertedPendulum and Reacher; claim (c) compares it with ``cvae_no_adapt`` on those and
+  Swimmer, and decides on Swimmer. Every comparison the rule names needs runs on both sides.
   Beside the verdict, not deciding: rliable's probability of improvement with its 95 % interval
   (:func:`probability_of_improvement`) and, for claim (c), the seeds that fall back below the
   threshold after reaching it (:func:`fell_back`).
@@ -82,7 +83,10 @@ THRESHOLDS = {**DEFAULT_THRESHOLDS, "reacher": -15.0, "swimmer": 30.0}
 NEVER_WITHIN = 151
 #: Claim (e)'s radius, in metres.
 RADIUS = 0.02
+#: Claim (a)'s baselines and tasks, and claim (c)'s tasks, as the rules name them.
 CLAIM_A_BASELINES = ("mbpo", "ampo", "sac", "ddpg")
+CLAIM_A_TASKS = ("inverted_pendulum", "reacher")
+CLAIM_C_TASKS = ("inverted_pendulum", "reacher", "swimmer")
 METHOD = "cvae_mbpo"
 
 
@@ -202,26 +206,33 @@ def _corrected(comparisons: list[Comparison]) -> list[Comparison]:
     return comparisons
 
 
-def _speed_comparisons(runs: pd.DataFrame, others: Sequence[str]) -> list[Comparison]:
+def _speed_comparisons(
+    runs: pd.DataFrame, others: Sequence[str], tasks: Sequence[str]
+) -> list[Comparison]:
+    # Every comparison the rule names must have runs on both sides: a rule applied to fewer
+    # comparisons would be another rule (its Holm correction too).
+    have = {(t, a) for t, a in runs[["task", "algorithm"]].drop_duplicates().itertuples(False)}
+    missing = [f"{a} on {t}" for t in tasks for a in (METHOD, *others) if (t, a) not in have]
+    if missing:
+        raise SystemExit("the rule compares runs that are not given: " + ", ".join(missing))
     comparisons = []
-    for task, of_task in runs.groupby("task"):
+    for task in tasks:
         if task not in THRESHOLDS:
             raise SystemExit(f"no threshold for task {task!r}; the rules have {sorted(THRESHOLDS)}")
-        steps = steps_to_threshold(of_task, THRESHOLDS[task])
-        have = set(steps.index.get_level_values("algorithm"))
-        if METHOD not in have:
-            raise SystemExit(f"no {METHOD} runs on {task}")
+        steps = steps_to_threshold(runs[runs.task == task], THRESHOLDS[task])
         for other in others:
-            if other in have:
-                comparisons.append(_compare(task, steps.loc[METHOD], steps.loc[other], other))
+            comparisons.append(_compare(task, steps.loc[METHOD], steps.loc[other], other))
     return _corrected(comparisons)
 
 
-def claim_a(runs: pd.DataFrame) -> tuple[list[Comparison], str]:
-    """Claim (a)'s comparisons and verdict: *supported* if every comparison rejects,
+def claim_a(
+    runs: pd.DataFrame, tasks: Sequence[str] = CLAIM_A_TASKS
+) -> tuple[list[Comparison], str]:
+    """Claim (a)'s comparisons (``cvae_mbpo`` against each of :data:`CLAIM_A_BASELINES` on each
+    of ``tasks``) and verdict: *supported* if every comparison rejects,
     *contradicted* against the baselines whose reverse test rejects, otherwise *not decided at
     this budget* (with the comparisons that did and did not reject)."""
-    comparisons = _speed_comparisons(runs, CLAIM_A_BASELINES)
+    comparisons = _speed_comparisons(runs, CLAIM_A_BASELINES, tasks)
     faster = [f"{c.other} on {c.task}" for c in comparisons if c.rejects]
     slower = [f"{c.other} on {c.task}" for c in comparisons if c.reverse_rejects]
     if comparisons and len(faster) == len(comparisons):
@@ -236,14 +247,16 @@ def claim_a(runs: pd.DataFrame) -> tuple[list[Comparison], str]:
     )
 
 
-def claim_c(runs: pd.DataFrame) -> tuple[list[Comparison], str]:
-    """Claim (c)'s comparisons (``cvae_no_adapt`` on every task) and verdict: *supported* if the
-    Swimmer comparison rejects and no task's reverse test does, *contradicted* if Swimmer's
-    reverse test rejects, otherwise *not decided at this budget*."""
-    comparisons = _speed_comparisons(runs, ("cvae_no_adapt",))
+def claim_c(
+    runs: pd.DataFrame, tasks: Sequence[str] = CLAIM_C_TASKS
+) -> tuple[list[Comparison], str]:
+    """Claim (c)'s comparisons (``cvae_no_adapt`` on each of ``tasks``) and verdict: *supported*
+    if the Swimmer comparison rejects and no task's reverse test does, *contradicted* if
+    Swimmer's reverse test rejects, otherwise *not decided at this budget*."""
+    if "swimmer" not in tasks:
+        raise SystemExit("claim (c) is decided on Swimmer: its tasks must include it")
+    comparisons = _speed_comparisons(runs, ("cvae_no_adapt",), tasks)
     swimmer = [c for c in comparisons if c.task == "swimmer"]
-    if not swimmer:
-        raise SystemExit("claim (c) is decided on Swimmer: give its runs")
     if swimmer[0].reverse_rejects:
         return comparisons, "contradicted"
     if swimmer[0].rejects and not any(c.reverse_rejects for c in comparisons):
@@ -363,6 +376,9 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("claim", choices=("a", "c", "e"))
     parser.add_argument("paths", nargs="+", help="run folders (a, c) or trajectory JSON files (e)")
     parser.add_argument("--out", default=None, help="folder for claim_<x>.md and .json")
+    parser.add_argument(
+        "--tasks", nargs="+", default=None, help="(a, c) other tasks than the rule's: another rule"
+    )
     args = parser.parse_args(argv)
     if args.claim == "e":
         reports = []
@@ -373,7 +389,8 @@ def main(argv: list[str] | None = None) -> None:
         beside: dict = {"per_seed_mean_step_within": within_steps(reports)}
     else:
         runs = load_runs(args.paths)
-        comparisons, verdict = (claim_a if args.claim == "a" else claim_c)(runs)
+        rule, tasks = (claim_a, CLAIM_A_TASKS) if args.claim == "a" else (claim_c, CLAIM_C_TASKS)
+        comparisons, verdict = rule(runs, tuple(args.tasks or tasks))
         others = CLAIM_A_BASELINES if args.claim == "a" else ("cvae_no_adapt",)
         beside = {"probability_of_improvement": probability_of_improvement(runs, others)}
         if args.claim == "c":
