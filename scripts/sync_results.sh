@@ -1,11 +1,11 @@
 #!/usr/bin/env bash
-# Copy the runs of an experiment (a folder of results/) from the worktree they run in (its
-# queue.sh) into this checkout: run folders without their checkpoints, sweep records and logs,
-# with the worktree's absolute path written as the repository root (".") so that no machine path
-# is committed. A run folder that is here already as another run (its first provenance line
-# differs: the same seed started over) goes to runs_rerun/ instead, so that no run is
-# overwritten. The worktree's README and queue are not copied. Then regenerate the index:
-# python -m torchrl_cvae.analysis.results_index.
+# Copy the runs of an experiment (a folder of results/) from the worktree they run in (its queue.sh)
+# into this checkout: run folders (runs/ and runs_*/) without their checkpoints, sweep records and
+# logs, with the worktree's absolute path written as the repository root (".") so that no machine
+# path is committed. A run folder that is here already as another run (its first provenance line
+# differs: the same seed started over) goes to runs_rerun/ instead, so that no run is overwritten.
+# The worktree's README and queue are not copied. Then regenerate the index: python -m
+# torchrl_cvae.analysis.results_index.
 #   bash scripts/sync_results.sh ../exp_b7a4d8a results/paper150_hopper
 set -euo pipefail
 experiment=${2:?the experiment folder, e.g. results/paper150_hopper}
@@ -28,7 +28,7 @@ target() {  # where a file of the worktree goes here
   echo "$file"
 }
 written() {  # what the runs wrote: their folders, sweep records and logs
-  for dir in runs sweeps; do
+  for dir in runs runs_* sweeps; do  # runs_*: a control's, or runs kept aside (interrupted)
     if [ -d "$dir" ]; then find "$dir" -type f ! -name '*.pt' ! -name '*.tmp' -print0; fi
   done
   find . -maxdepth 1 -type f -name '*.log' -printf '%P\0'

@@ -34,4 +34,15 @@ chain_c() {
     for algorithm in cvae_no_adapt ampo; do stacked $algorithm 0,1,2,3,4; done
     for algorithm in cvae_mbpo mbpo sac cvae_no_adapt ampo; do stacked $algorithm 5,6,7,8,9; done
 }
+# The control of the learning-unchanged check: seeds 0-4 of cvae_mbpo one per process, on this
+# code and CPU (the committed single-seed runs ran on other code and an AVX-512 CPU), into
+# runs_single/; run like chain_b, from the main checkout inside the worktree.
+chain_single() {
+    for seed in 0 1 2 3 4; do
+        nice -n 19 $PY sota_scripts/cvae_mbpo.py task=inverted_pendulum algorithm=cvae_mbpo \
+            seed=$seed total_frames=5000 checkpoint_every_epochs=1 threads=1 progress=false \
+            resume=auto 'run_dir='$EXP'/runs_single/${algorithm.name}/seed${seed}' \
+            >> $EXP/run_single_cvae_mbpo_$seed.log 2>&1
+    done
+}
 if [ "$#" -gt 0 ]; then "$@"; fi

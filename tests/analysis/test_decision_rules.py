@@ -81,7 +81,7 @@ def test_claim_a_supported_only_when_every_comparison_rejects(tmp_path):
     comparisons, verdict = dr.claim_a(load_runs([str(tmp_path)]), ("inverted_pendulum",))
     assert [c.other for c in comparisons] == ["mbpo", "ampo", "sac", "ddpg"]
     assert verdict == "supported"
-    mbpo, _, sac, _ = comparisons
+    _, _, sac, _ = comparisons
     cvae = [500, 750, 1000, 500, 750, 1000, 500, 750, 1000, 500]  # by hand: seed % 3
     assert sac.p == stats.mannwhitneyu(cvae, [5250] * 10, alternative="less").pvalue
     assert (sac.median_method, sac.median_other, sac.n_method, sac.n_other) == (750, 5250, 10, 10)

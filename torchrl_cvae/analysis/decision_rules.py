@@ -68,8 +68,8 @@ __all__ = [
     "fell_back",
     "holm",
     "main",
-    "ranked_steps",
     "probability_of_improvement",
+    "ranked_steps",
     "steps_to_threshold",
     "within_steps",
 ]
@@ -350,8 +350,10 @@ def claim_e(trajectories: Sequence[dict]) -> tuple[list[Comparison], str]:
 def markdown(comparisons: Sequence[Comparison], verdict: str) -> str:
     """The comparisons as a markdown table, and the verdict under it."""
     lines = [
-        "| task | against | seeds | median, cvae_mbpo | median, other | p | p (Holm) | "
-        "reverse p (Holm) | rejects |",
+        (
+            "| task | against | seeds | median, cvae_mbpo | median, other | p | p (Holm) | "
+            "reverse p (Holm) | rejects |"
+        ),
         "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for c in comparisons:

@@ -10,7 +10,8 @@ One module a page or section: ``claim_a``, ``claim_c``, ``claim_d``, ``claim_e``
 ``verdicts`` (the verdict tables of the results index and the README), ``calibration``, ``gating``
 and ``efficiency`` (``docs/beyond-the-paper.md`` and ``docs/results/efficiency.md``),
 ``algorithm_pages`` (``docs/algorithms/``), ``records`` (the run tables of ``results/*/README.md``),
-``planning`` and ``benchmarks``; ``common`` holds the queries of the runs they share. Each has a
+``planning``, ``benchmarks`` and ``stacked_seeds`` (the learning-unchanged check of stacked
+seeds); ``common`` holds the queries of the runs they share. Each has a
 ``declared()``; :data:`DECLARED` lists them in that order.
 """
 
@@ -29,6 +30,7 @@ from torchrl_cvae.analysis.results_numbers.declared import (
     gating,
     planning,
     records,
+    stacked_seeds,
     verdicts,
 )
 from torchrl_cvae.analysis.results_numbers.declared.algorithm_pages import ALGORITHMS
@@ -60,6 +62,7 @@ DECLARED: list = [
     *verdicts.declared(),
     *planning.declared(),
     *benchmarks.declared(),
+    *stacked_seeds.declared(),
 ]
 
 SCOPES: list[Scope] = [
@@ -77,4 +80,5 @@ SCOPES: list[Scope] = [
     *(Scope(f"{e}/README.md", sections=("Runs",), kinds=("tables",)) for e in RECORDS),
     *planning.scopes(),
     *benchmarks.scopes(),
+    *stacked_seeds.scopes(),
 ]
