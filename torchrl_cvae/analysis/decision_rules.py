@@ -392,7 +392,9 @@ def main(argv: list[str] | None = None) -> None:
     else:
         runs = load_runs(args.paths)
         rule, tasks = (claim_a, CLAIM_A_TASKS) if args.claim == "a" else (claim_c, CLAIM_C_TASKS)
-        comparisons, verdict = rule(runs, tuple(args.tasks or tasks))
+        tasks = tuple(args.tasks or tasks)
+        comparisons, verdict = rule(runs, tasks)
+        runs = runs[runs.task.isin(tasks)]  # what is reported beside: the rule's tasks too
         others = CLAIM_A_BASELINES if args.claim == "a" else ("cvae_no_adapt",)
         beside = {"probability_of_improvement": probability_of_improvement(runs, others)}
         if args.claim == "c":
