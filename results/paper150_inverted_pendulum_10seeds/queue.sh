@@ -45,4 +45,13 @@ chain_single() {
             >> $EXP/run_single_cvae_mbpo_$seed.log 2>&1
     done
 }
+# As run since 2026-12-22 10:19 UTC, after a fourth shutdown whose restored machine kept the runs'
+# text files but none of their checkpoints (mbpo seeds 0-4 at 1,000 env steps, kept in
+# runs_interrupted/2026-12-22_1016/): runs that fit in one session, one chain per core, from the
+# main checkout inside the worktree as above (chain_d and chain_e side by side).
+chain_d() {
+    stacked mbpo 0,1,2,3,4; stacked sac 0,1,2,3,4; stacked cvae_no_adapt 0,1,2,3,4
+    stacked sac 5,6,7,8,9; stacked cvae_no_adapt 5,6,7,8,9; stacked ampo 0,1,2,3,4
+}
+chain_e() { chain_single; stacked cvae_mbpo 5,6,7,8,9; stacked mbpo 5,6,7,8,9; stacked ampo 5,6,7,8,9; }
 if [ "$#" -gt 0 ]; then "$@"; fi
