@@ -96,3 +96,16 @@ def test_the_committed_budget_page_is_up_to_date():
     assert run_budget.main(["--results", str(ROOT / "results"), "--check"]) == 0, (
         "results/BUDGET.md is out of date: python -m torchrl_cvae.analysis.run_budget"
     )
+
+
+def test_runs_kept_aside_measure_the_cost_too(results):
+    """A run stopped by a shutdown (runs_interrupted/) or run again (runs_rerun/) ran the same
+    code: its intervals price the plan like a finished run's."""
+    before = run_budget.measured_costs(results)["reacher/mbpo"]
+    _run(results / "new" / "runs_interrupted" / "2026-01-01" / "mbpo" / "seed2",
+         [(5000, 1), (5250, 1)], "running")
+    _run(results / "new" / "runs_rerun" / "mbpo" / "seed0", [(5000, 1), (5250, 1)], "finished")
+    after = run_budget.measured_costs(results)["reacher/mbpo"]
+    assert after.runs == before.runs + 2
+    # learning costs 1/5000, 1/250 (x3: new seed 1 and the two added), 0.8 (x2): median 1/250
+    assert after.learning == pytest.approx(1 / 250)

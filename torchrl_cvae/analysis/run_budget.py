@@ -9,7 +9,9 @@ variants and the run folders' pattern. For each entry the page says how many of 
 finished, how many are under way (and how far) and how many have not started, by each run
 folder's ``status.json`` and the last row of its ``metrics.csv``; and what is left of it in
 core-hours, from the cost per env step measured on the committed runs of the same task and
-algorithm (gated runs apart) anywhere under ``results/``:
+algorithm (gated runs apart) anywhere under ``results/``, the runs kept aside included
+(``runs_interrupted/``, ``runs_rerun/``, a control's ``runs_single/``): a run stopped by a shutdown
+measured its cost as well as a finished one:
 
 * a run's cost per env step is the median, over its evaluation intervals, of the interval's phase
   seconds (the ``time/*`` columns of its row) per env step of the interval, separately for the
@@ -121,7 +123,7 @@ def run_cost(rows: list[dict[str, str]], random_frames: int) -> tuple[float | No
 def measured_costs(results: Path) -> dict[str, Cost]:
     """The cost of each (task, algorithm[+gate]) over the committed runs under ``results``."""
     per_key: dict[str, list[tuple[float | None, float | None]]] = {}
-    for metrics in sorted(results.glob("*/runs/**/metrics.csv")):
+    for metrics in sorted(results.glob("*/runs*/**/metrics.csv")):
         config = metrics.parent / "config.yaml"
         if not config.is_file():
             continue
