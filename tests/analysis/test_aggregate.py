@@ -104,6 +104,20 @@ def test_iqm_on_normalised_final_returns_by_hand(sweep):
     np.testing.assert_allclose(halfway["cvae_mbpo"][:, 0], ip)
 
 
+def test_iqm_table_names_a_task_where_every_run_ties(tmp_path):
+    # every run at 150 by step 300: min-max normalisation has no range there, each run scores 0,
+    # and the table says the task tied rather than leave a reader an IQM of 0 to take as the worst
+    returns = {"a": {0: [10, 150, 150], 1: [20, 90, 150]}, "b": {0: [5, 40, 150]}}
+    for algorithm, seeds in returns.items():
+        for seed, returns in seeds.items():
+            write_run(tmp_path, "inverted_pendulum", algorithm, seed, returns)
+    runs = aggregate.load_runs([str(tmp_path)])
+    table = aggregate.iqm_table(runs, fractions=(0.67, 1.0), reps=200)
+    end = table[table.at_steps == "inverted_pendulum:300"]
+    assert (end.tied == "inverted_pendulum").all() and (end.iqm == 0).all()
+    assert (table[table.at_steps == "inverted_pendulum:200"].tied == "").all()  # 40 to 150
+
+
 def test_iqm_intervals_are_the_same_each_time(sweep):
     # rliable's bootstrap draws from NumPy's global generator: the table seeds it, then restores it
     runs = aggregate.load_runs([str(sweep)])

@@ -296,13 +296,17 @@ def iqm_table(
     runs: pd.DataFrame, fractions: tuple[float, ...] = (1.0,), reps: int = 20_000, seed: int = 0
 ) -> pd.DataFrame:
     """IQM of the normalised returns at each fraction of the runs' length, with rliable's
-    stratified-bootstrap 95% interval."""
+    stratified-bootstrap 95% interval. ``tied`` names the tasks at whose step every run had the
+    same return: min-max normalisation has no range there and scores each run 0, so an IQM of 0
+    on such a task means a tie, not the lowest return."""
     from rliable import library as rly
     from rliable import metrics
 
     rows = []
     for fraction in fractions:
         scores, steps, n_seeds = normalized_scores(runs, fraction)
+        # With any spread some run scores 1, so a task whose scores are all 0 is a tie.
+        tied = [t for j, t in enumerate(steps) if not any(x[:, j].any() for x in scores.values())]
         with seeded_numpy(seed):
             point, interval = rly.get_interval_estimates(
                 scores,
@@ -318,6 +322,7 @@ def iqm_table(
                 ci_low=float(interval[a][0, 0]),
                 ci_high=float(interval[a][1, 0]),
                 seeds=n_seeds[a],
+                tied=" ".join(tied),
             )
             for a in scores
         ]
