@@ -183,7 +183,10 @@ def test_each_algorithm_stacked_gives_each_seed_its_single_run_csv(tmp_path, alg
 
 
 @pytest.mark.slow
-def test_batched_sac_updates_give_each_seed_its_single_run_to_float_rounding(tmp_path, monkeypatch):
+@pytest.mark.parametrize("algorithm", ["sac", "cvae_mbpo"])  # model-free, and with a world model
+def test_batched_sac_updates_give_each_seed_its_single_run_to_float_rounding(
+    tmp_path, monkeypatch, algorithm
+):
     built, real_stacked = [], cvae_mbpo.stacked_updater
 
     def spy(*args, **kwargs):
@@ -191,10 +194,11 @@ def test_batched_sac_updates_give_each_seed_its_single_run_to_float_rounding(tmp
         return built[-1]
 
     monkeypatch.setattr(cvae_mbpo, "stacked_updater", spy)
-    stacked = cvae_mbpo.train_lanes(lanes_of(tmp_path / "stacked", "algorithm=sac", batched=True))
+    lanes = lanes_of(tmp_path / "stacked", f"algorithm={algorithm}", batched=True)
+    stacked = cvae_mbpo.train_lanes(lanes)
     assert type(built[0]).__name__ == "StackedSACUpdater"
     for seed, run_dir in enumerate(stacked):
-        cvae_mbpo.train(single(tmp_path / f"alone{seed}", seed, "algorithm=sac"))
+        cvae_mbpo.train(single(tmp_path / f"alone{seed}", seed, f"algorithm={algorithm}"))
         pd.testing.assert_frame_equal(
             csv_without_times(run_dir), csv_without_times(tmp_path / f"alone{seed}"), rtol=1e-4
         )

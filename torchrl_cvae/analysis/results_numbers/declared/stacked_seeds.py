@@ -10,8 +10,18 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import pandas as pd
+from scipy import stats
 
-from torchrl_cvae.analysis.results_numbers import Files, Quote, Scope, Unchecked, f1, f2, steps
+from torchrl_cvae.analysis.results_numbers import (
+    GIVEN,
+    Files,
+    Quote,
+    Scope,
+    Unchecked,
+    f1,
+    f2,
+    steps,
+)
 from torchrl_cvae.analysis.results_numbers.declared.common import (
     IP,
     at,
@@ -113,6 +123,29 @@ def _fallen_back(f: Files, check: Check, label: str) -> int:
     return int((at(_runs(f, check), label, 5000) < threshold("inverted_pendulum")).sum())
 
 
+def _mean_from(f: Files, check: Check, label: str, first: int = 500) -> str:
+    """The mean, over the evaluations from ``first`` env steps on, of the mean over seeds."""
+    runs = _runs(f, check)
+    rows = runs[(runs.algorithm == label) & (runs.env_steps >= first)]
+    return f1(rows.groupby("env_steps")["return"].mean().mean())
+
+
+def _mwu_less(f: Files, check: Check) -> float:
+    """One-sided Mann-Whitney p of the stacked seeds' steps to threshold being lower."""
+    stacked = _firsts(f, check, check.stacked_label)
+    single = _firsts(f, check, check.single_label)
+    return float(stats.mannwhitneyu(stacked, single, alternative="less").pvalue)
+
+
+def _ranges(f: Files, check: Check) -> list[str]:
+    """Stacked then single: first and last seed to reach the threshold, and the median."""
+    out = []
+    for label in (check.stacked_label, check.single_label):
+        firsts = _firsts(f, check, label)
+        out += [steps(firsts[0]), steps(firsts[-1]), steps(pd.Series(firsts).median())]
+    return out
+
+
 def declared() -> list:
     check = CVAE_MBPO
 
@@ -151,6 +184,90 @@ def declared() -> list:
                 < _median_first(f, check, check.single_label)
                 and _fallen_back(f, check, check.stacked_label) == 1
             ),
+        ),
+        Quote(
+            RECORD,
+            "reached 140 as late as the committed runs**: at 3,500 to 4,000 env steps (median "
+            "3,750), and every stacked seed sooner, at 2,250 to 3,000. A one-sided Mann-Whitney "
+            "test of the two sets of five gives p = 0.006",
+            lambda f: [
+                steps(threshold("inverted_pendulum")),
+                *_ranges(f, CONTROL)[3:],
+                *_ranges(f, CONTROL)[:2],
+                f"{_mwu_less(f, CONTROL):.3f}",
+            ],
+            source="runs_single/ and runs/ (their metrics.csv)",
+            holds=lambda f: max(_firsts(f, CONTROL, CONTROL.stacked_label))
+            < min(_firsts(f, CONTROL, CONTROL.single_label))
+            and _median_first(f, CONTROL, CONTROL.single_label)
+            == _median_first(f, CVAE_MBPO, CVAE_MBPO.single_label),
+        ),
+        Quote(
+            RECORD,
+            "at 2,500 env steps 0.17 (0.03 to 0.53) for the control and 0.75 (0.35 to 0.98) "
+            "stacked, at 5,000 1.00 (1.00 to 1.00) and 1.00 (0.33 to 1.00).",
+            _iqm_parts(CONTROL),
+            source="aggregate_stacked_cvae_mbpo_control/iqm.csv and the runs",
+            holds=_both_overlap(CONTROL),
+        ),
+        Quote(
+            RECORD,
+            "The mean return over the evaluations from 500 to 5,000 env steps is 95.5 for the "
+            "control and 105.2 stacked.",
+            lambda f: [
+                GIVEN,
+                GIVEN,
+                _mean_from(f, CONTROL, CONTROL.single_label),
+                _mean_from(f, CONTROL, CONTROL.stacked_label),
+            ],
+            source="the runs' metrics.csv",
+            why="500 and 5,000: the span averaged over (after the random phase, the budget)",
+        ),
+        Unchecked(
+            RECORD,
+            "the claims' 10-seed comparisons",
+            "the number of seeds the experiment runs, a setting",
+        ),
+        Quote(
+            RECORD,
+            "reached 140 sooner too**, at 2,500 to 3,250 env steps (median 2,750) against 2,750 "
+            "to 3,750 (median 3,500).",
+            lambda f: [steps(threshold("inverted_pendulum")), *_ranges(f, MBPO)],
+            source="the runs' metrics.csv",
+            holds=lambda f: _median_first(f, MBPO, MBPO.stacked_label)
+            < _median_first(f, MBPO, MBPO.single_label),
+        ),
+        Quote(
+            RECORD,
+            "The IQM intervals overlap at 2,500 env steps, 0.09 (0.01 to 0.60) single-seed and "
+            "0.55 (0.10 to 0.97) stacked; at 5,000 every run of both is at 150, a tie",
+            lambda f: [
+                iqm_step(_runs(f, MBPO), 0.5),
+                *_iqms(f, MBPO, 0.5),
+                iqm_step(_runs(f, MBPO), 1.0),
+                f"{_runs(f, MBPO).query('env_steps == 5000')['return'].max():.0f}",
+            ],
+            source="aggregate_stacked_mbpo/iqm.csv and the runs",
+            holds=lambda f: _overlap(f, MBPO, 0.5)
+            and _runs(f, MBPO).query("env_steps == 5000")["return"].nunique() == 1,
+        ),
+        Quote(
+            RECORD,
+            "The IQM intervals overlap at 2,500 env steps, 0.25 (0.01 to 0.38) single-seed and "
+            "0.37 (0.10 to 0.91) stacked, and at 5,000, 0.32 (0.02 to 0.95) and 0.17 (0.06 to "
+            "0.50).",
+            _iqm_parts(SAC),
+            source="aggregate_stacked_sac/iqm.csv and the runs",
+            holds=_both_overlap(SAC),
+        ),
+        Quote(
+            RECORD,
+            "The mean return over the evaluations from 500 to 5,000 env steps is 87.0 for both.",
+            lambda f: [GIVEN, GIVEN, _mean_from(f, SAC, SAC.single_label)],
+            source="the runs' metrics.csv",
+            why="500 and 5,000: the span averaged over (after the random phase, the budget)",
+            holds=lambda f: _mean_from(f, SAC, SAC.single_label)
+            == _mean_from(f, SAC, SAC.stacked_label),
         ),
         Unchecked(
             RECORD,
