@@ -146,6 +146,23 @@ def _ranges(f: Files, check: Check) -> list[str]:
     return out
 
 
+DIVERGENCE = "investigations/results/stacked_update_divergence.json"
+
+
+def _drift_values(f: Files, name: str) -> list[float]:
+    """``name``'s relative distance to the eager single updater after 200 and 400 updates."""
+    rows = {row["updates"]: row for row in f.json(DIVERGENCE)["results"]}
+    return [rows[n][name] for n in (200, 400)]
+
+
+def _drift(f: Files, name: str) -> list[str]:
+    """As printed: 200, the drift after 200 in percent (two decimals), 400, after 400 (one)."""
+    at_200, at_400 = _drift_values(f, name)
+    if name == "stacked_eager":
+        return [f"{100 * at_200:.2f}", "200", f"{100 * at_400:.1f}", "400"]
+    return [f"{100 * at_200:.2f}", f"{100 * at_400:.1f}"]
+
+
 def declared() -> list:
     check = CVAE_MBPO
 
@@ -197,10 +214,12 @@ def declared() -> list:
                 f"{_mwu_less(f, CONTROL):.3f}",
             ],
             source="runs_single/ and runs/ (their metrics.csv)",
-            holds=lambda f: max(_firsts(f, CONTROL, CONTROL.stacked_label))
-            < min(_firsts(f, CONTROL, CONTROL.single_label))
-            and _median_first(f, CONTROL, CONTROL.single_label)
-            == _median_first(f, CVAE_MBPO, CVAE_MBPO.single_label),
+            holds=lambda f: (
+                max(_firsts(f, CONTROL, CONTROL.stacked_label))
+                < min(_firsts(f, CONTROL, CONTROL.single_label))
+                and _median_first(f, CONTROL, CONTROL.single_label)
+                == _median_first(f, CVAE_MBPO, CVAE_MBPO.single_label)
+            ),
         ),
         Quote(
             RECORD,
@@ -223,6 +242,28 @@ def declared() -> list:
             source="the runs' metrics.csv",
             why="500 and 5,000: the span averaged over (after the random phase, the budget)",
         ),
+        Quote(
+            RECORD,
+            "(256 × 256 networks, batch 256) a seed's stacked parameters drift from its own "
+            "updater's exactly as that updater's drift when each of its initial weights is changed "
+            "by a relative `1e-8`: by 0.55 % after 200 updates and 2.3 % after 400, against 0.55 % "
+            "and 2.3 %",
+            lambda f: [
+                GIVEN,
+                GIVEN,
+                GIVEN,
+                *_drift(f, "stacked_eager"),
+                *_drift(f, "single_perturbed"),
+            ],
+            source="investigations/results/stacked_update_divergence.json",
+            why="the networks' and batch's sizes are the investigation's settings",
+            holds=lambda f: all(
+                abs(a - b) <= 0.05 * b
+                for a, b in zip(
+                    _drift_values(f, "stacked_eager"), _drift_values(f, "single_perturbed")
+                )
+            ),
+        ),
         Unchecked(
             RECORD,
             "the claims' 10-seed comparisons",
@@ -234,8 +275,10 @@ def declared() -> list:
             "to 3,750 (median 3,500).",
             lambda f: [steps(threshold("inverted_pendulum")), *_ranges(f, MBPO)],
             source="the runs' metrics.csv",
-            holds=lambda f: _median_first(f, MBPO, MBPO.stacked_label)
-            < _median_first(f, MBPO, MBPO.single_label),
+            holds=lambda f: (
+                _median_first(f, MBPO, MBPO.stacked_label)
+                < _median_first(f, MBPO, MBPO.single_label)
+            ),
         ),
         Quote(
             RECORD,
@@ -248,8 +291,10 @@ def declared() -> list:
                 f"{_runs(f, MBPO).query('env_steps == 5000')['return'].max():.0f}",
             ],
             source="aggregate_stacked_mbpo/iqm.csv and the runs",
-            holds=lambda f: _overlap(f, MBPO, 0.5)
-            and _runs(f, MBPO).query("env_steps == 5000")["return"].nunique() == 1,
+            holds=lambda f: (
+                _overlap(f, MBPO, 0.5)
+                and _runs(f, MBPO).query("env_steps == 5000")["return"].nunique() == 1
+            ),
         ),
         Quote(
             RECORD,
@@ -266,8 +311,9 @@ def declared() -> list:
             lambda f: [GIVEN, GIVEN, _mean_from(f, SAC, SAC.single_label)],
             source="the runs' metrics.csv",
             why="500 and 5,000: the span averaged over (after the random phase, the budget)",
-            holds=lambda f: _mean_from(f, SAC, SAC.single_label)
-            == _mean_from(f, SAC, SAC.stacked_label),
+            holds=lambda f: (
+                _mean_from(f, SAC, SAC.single_label) == _mean_from(f, SAC, SAC.stacked_label)
+            ),
         ),
         Unchecked(
             RECORD,
