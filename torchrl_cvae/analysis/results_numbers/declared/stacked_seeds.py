@@ -155,12 +155,10 @@ def _drift_values(f: Files, name: str) -> list[float]:
     return [rows[n][name] for n in (200, 400)]
 
 
-def _drift(f: Files, name: str) -> list[str]:
-    """As printed: 200, the drift after 200 in percent (two decimals), 400, after 400 (one)."""
+def _drift(f: Files, name: str) -> tuple[str, str]:
+    """As printed: the drift after 200 updates in percent (two decimals), after 400 (one)."""
     at_200, at_400 = _drift_values(f, name)
-    if name == "stacked_eager":
-        return [f"{100 * at_200:.2f}", "200", f"{100 * at_400:.1f}", "400"]
-    return [f"{100 * at_200:.2f}", f"{100 * at_400:.1f}"]
+    return f"{100 * at_200:.2f}", f"{100 * at_400:.1f}"
 
 
 def declared() -> list:
@@ -252,11 +250,14 @@ def declared() -> list:
                 GIVEN,
                 GIVEN,
                 GIVEN,
-                *_drift(f, "stacked_eager"),
+                _drift(f, "stacked_eager")[0],
+                GIVEN,
+                _drift(f, "stacked_eager")[1],
+                GIVEN,
                 *_drift(f, "single_perturbed"),
             ],
             source="investigations/results/stacked_update_divergence.json",
-            why="the networks' and batch's sizes are the investigation's settings",
+            why="the sizes and the update counts (200, 400) are the investigation's settings",
             holds=lambda f: all(
                 abs(a - b) <= 0.05 * b
                 for a, b in zip(
