@@ -314,6 +314,30 @@ def test_sigterm_stops_every_seed_and_resume_auto_continues_them(tmp_path, monke
     assert [status(tmp_path / f"seed{s}")["env_steps"] for s in (0, 1)] == [200, 200]
 
 
+def test_an_exit_in_one_lane_that_library_code_turned_into_an_error_stops_every_lane(
+    tmp_path, monkeypatch
+):
+    # submitit's requeue exit, raised in the second lane inside tensordict's to_module block
+    # (tests/pipeline/test_sweep.py): the process exits as a whole; no lane fails alone.
+    from tensordict import TensorDict
+
+    net, real_drop, calls = torch.nn.Linear(1, 1), cvae_mbpo.drop_nonfinite, [0]
+
+    def requeued_in_the_second_lane(*args, **kwargs):
+        calls[0] += 1
+        if calls[0] == 2:
+            with TensorDict.from_module(net).to_module(net):
+                raise SystemExit(144)
+        return real_drop(*args, **kwargs)
+
+    monkeypatch.setattr(cvae_mbpo, "drop_nonfinite", requeued_in_the_second_lane)
+    with pytest.raises(SystemExit) as exited:
+        cvae_mbpo.train_lanes(lanes_of(tmp_path, "algorithm=sac", "total_frames=100"))
+    assert exited.value.code == 144
+    assert [status(tmp_path / f"seed{s}")["error"] for s in (0, 1)] == ["SystemExit: 144"] * 2
+    assert calls[0] == 2  # the first lane did not go on alone
+
+
 @pytest.mark.slow
 def test_resume_auto_skips_a_finished_seed_and_runs_the_others(tmp_path):
     cvae_mbpo.train(single(tmp_path / "seed0", 0, "algorithm=sac"))

@@ -192,6 +192,33 @@ def test_sigterm_stops_the_run_in_the_middle_of_a_phase(tmp_path, monkeypatch):
     assert status(run)["state"] == "finished" and status(run)["env_steps"] == 200
 
 
+def test_an_exit_that_library_code_turned_into_an_error_still_exits(tmp_path, monkeypatch):
+    """submitit's SIGUSR2 handler requeues a job by raising SystemExit wherever the run is; inside
+    ``with params.to_module(net):`` (TorchRL's SAC loss) tensordict's exit turns it into
+    ``RuntimeError: Converting a tensordict to boolean value``, which must not end the job as a
+    failed run instead of a requeued one."""
+    import torch
+    from tensordict import TensorDict
+
+    run = tmp_path / "run"
+    cvae_mbpo.train(cfg_of(run, "total_frames=100"))
+    net = torch.nn.Linear(1, 1)
+
+    def requeued_inside_a_loss(*args, **kwargs):
+        with TensorDict.from_module(net).to_module(net):
+            raise SystemExit(144)  # submitit's local requeue code
+
+    monkeypatch.setattr(cvae_mbpo, "drop_nonfinite", requeued_inside_a_loss)
+    with pytest.raises(SystemExit) as exited:
+        cvae_mbpo.train(cfg_of(run, "resume=true"))
+    assert exited.value.code == 144
+    assert isinstance(exited.value.__cause__, RuntimeError)  # what the exit went through
+    assert status(run)["state"] == "failed" and status(run)["error"] == "SystemExit: 144"
+    monkeypatch.undo()
+    cvae_mbpo.train(cfg_of(run, "resume=auto"))
+    assert status(run)["state"] == "finished" and status(run)["env_steps"] == 200
+
+
 def test_a_sigterm_during_a_checkpoint_waits_for_it(tmp_path, monkeypatch):
     import signal
 

@@ -19,7 +19,7 @@ from omegaconf import DictConfig
 
 from torchrl_cvae.pipeline.loop_state import LoopState, PhaseTimer
 from torchrl_cvae.pipeline.rng_stream import RNGStream
-from torchrl_cvae.pipeline.run_dir import RunStart, stop_on_sigterm
+from torchrl_cvae.pipeline.run_dir import RunStart, exit_within, stop_on_sigterm
 from torchrl_cvae.pipeline.run_guard import LIBRARY_LOGGERS, RunGuard
 
 __all__ = ["Lane", "running", "running_lanes"]
@@ -73,12 +73,16 @@ class Lane:
         """The lane's random states (all of them, or with ``torch_only`` torch's alone: for the
         policy phase's inner loop, which draws from torch only) and its ``run.log`` in place
         around the block. An :class:`Exception` in the block fails this lane alone (the others
-        go on); a ``BaseException`` (SIGTERM's ``Terminated``, Ctrl-C) passes and stops them
-        all."""
+        go on); a ``BaseException`` (SIGTERM's ``Terminated``, Ctrl-C, submitit's requeue exit,
+        also when library code turned it into an error: :func:`~.run_dir.exit_within`) passes
+        and stops them all."""
         try:
             with self.rng.active(torch_only=torch_only), self.guard.logs_here():
                 yield
         except Exception as err:
+            ended = exit_within(err)
+            if ended is not err:  # a signal handler's exit, not this lane's failure
+                raise ended from err
             self.fail(err)
 
     def fail(self, err: Exception) -> None:

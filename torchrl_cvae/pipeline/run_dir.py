@@ -312,11 +312,11 @@ def recorded(status: RunStatus, *, signals: bool = True) -> Iterator[RunStatus]:
         try:
             yield status
         except BaseException as err:
-            # Raised from the handler, Terminated can come out of library code as another error
-            # (a context manager's exit that fails on it): after a SIGTERM, the signal is the
-            # cause.
+            # Raised from a handler, Terminated (or submitit's requeue exit) can come out of
+            # library code as another error (a context manager's exit that fails on it): after
+            # a SIGTERM, the signal is the cause; after an exit, the exit.
             cause = (
-                err
+                exit_within(err)
                 if status.terminated_by is None
                 else Terminated(f"stopped by {status.terminated_by}")
             )
@@ -328,6 +328,25 @@ def recorded(status: RunStatus, *, signals: bool = True) -> Iterator[RunStatus]:
                 raise
             raise cause from err
     status.write("finished")
+
+
+def exit_within(err: BaseException) -> BaseException:
+    """``err``, or the exit it replaced: a ``SystemExit`` or ``KeyboardInterrupt`` that a signal
+    handler raised inside library code, and that a context manager's exit turned into an ordinary
+    error while it propagated (``RuntimeError: Converting a tensordict to boolean value``, from an
+    exit that returns a tensordict). submitit's SIGUSR2 handler exits that way to requeue a
+    preempted job; the exit, not the error, must reach submitit, and no lane may count it as its
+    own failure. The exit is raised anew (a fresh one of the same type and arguments)."""
+    if not isinstance(err, Exception):  # an exit, a Terminated: already what stops the run
+        return err
+    seen: set[int] = set()
+    inner = err.__context__
+    while inner is not None and id(inner) not in seen:
+        seen.add(id(inner))
+        if isinstance(inner, (SystemExit, KeyboardInterrupt)):
+            return type(inner)(*inner.args)
+        inner = inner.__context__
+    return err
 
 
 def read_status(path: str) -> dict[str, Any] | None:
