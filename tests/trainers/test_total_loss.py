@@ -114,6 +114,26 @@ def test_compiled_call_falls_back_to_eager_with_one_warning():
         assert square(torch.tensor(2.0)).item() == 4.0
 
 
+def test_a_signals_stop_during_the_compilation_is_raised_not_compiled_around():
+    # submitit's requeue exit, arriving while the backend compiles and reported as the backend's
+    # failure: the call stops the process instead of running eagerly on (tests/utils/test_exits.py).
+    def interrupted_backend(gm, example_inputs):
+        try:
+            raise SystemExit(144)
+        except SystemExit:
+            raise RuntimeError("the compiler's exit failed on it") from None
+
+    torch._dynamo.reset()
+    square = CompiledCall(
+        lambda x: x * x, compile={"backend": interrupted_backend}, what="a square", fallback="eager"
+    )
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no fallback warning either
+        with pytest.raises(SystemExit) as exited:
+            square(torch.tensor(3.0))
+    assert exited.value.code == 144
+
+
 def test_compiled_trainer_still_refuses_non_finite_data():
     # Compiled losses skip their own finiteness checks; the trainer's up-front check remains.
     trainer = CVAEModelTrainer(make_tiny_cvae(), max_epochs=1, compile={"backend": "eager"})

@@ -19,8 +19,9 @@ from omegaconf import DictConfig
 
 from torchrl_cvae.pipeline.loop_state import LoopState, PhaseTimer
 from torchrl_cvae.pipeline.rng_stream import RNGStream
-from torchrl_cvae.pipeline.run_dir import RunStart, exit_within, stop_on_sigterm
+from torchrl_cvae.pipeline.run_dir import RunStart, stop_on_sigterm
 from torchrl_cvae.pipeline.run_guard import LIBRARY_LOGGERS, RunGuard
+from torchrl_cvae.utils import exit_within
 
 __all__ = ["Lane", "running", "running_lanes"]
 
@@ -74,8 +75,8 @@ class Lane:
         policy phase's inner loop, which draws from torch only) and its ``run.log`` in place
         around the block. An :class:`Exception` in the block fails this lane alone (the others
         go on); a ``BaseException`` (SIGTERM's ``Terminated``, Ctrl-C, submitit's requeue exit,
-        also when library code turned it into an error: :func:`~.run_dir.exit_within`) passes
-        and stops them all."""
+        also when library code turned it into an error: :func:`~torchrl_cvae.utils.exit_within`)
+        passes and stops them all."""
         try:
             with self.rng.active(torch_only=torch_only), self.guard.logs_here():
                 yield

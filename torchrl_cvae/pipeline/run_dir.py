@@ -26,7 +26,7 @@ from typing import Any
 import yaml
 from omegaconf import DictConfig, OmegaConf
 
-from torchrl_cvae.utils import CorruptCheckpointError, load_checkpoint
+from torchrl_cvae.utils import CorruptCheckpointError, exit_within, load_checkpoint
 
 #: Keys a resumed run may change: where the folder is, how far to go, what it shows and keeps.
 RESUMABLE_KEYS = frozenset(
@@ -328,25 +328,6 @@ def recorded(status: RunStatus, *, signals: bool = True) -> Iterator[RunStatus]:
                 raise
             raise cause from err
     status.write("finished")
-
-
-def exit_within(err: BaseException) -> BaseException:
-    """``err``, or the exit it replaced: a ``SystemExit`` or ``KeyboardInterrupt`` that a signal
-    handler raised inside library code, and that a context manager's exit turned into an ordinary
-    error while it propagated (``RuntimeError: Converting a tensordict to boolean value``, from an
-    exit that returns a tensordict). submitit's SIGUSR2 handler exits that way to requeue a
-    preempted job; the exit, not the error, must reach submitit, and no lane may count it as its
-    own failure. The exit is raised anew (a fresh one of the same type and arguments)."""
-    if not isinstance(err, Exception):  # an exit, a Terminated: already what stops the run
-        return err
-    seen: set[int] = set()
-    inner = err.__context__
-    while inner is not None and id(inner) not in seen:
-        seen.add(id(inner))
-        if isinstance(inner, (SystemExit, KeyboardInterrupt)):
-            return type(inner)(*inner.args)
-        inner = inner.__context__
-    return err
 
 
 def read_status(path: str) -> dict[str, Any] | None:

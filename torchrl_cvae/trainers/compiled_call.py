@@ -14,6 +14,8 @@ from typing import Any, Generic, TypeVar
 
 import torch
 
+from torchrl_cvae.utils import exit_within
+
 __all__ = ["CompiledCall"]
 
 R = TypeVar("R")
@@ -75,6 +77,8 @@ class CompiledCall(Generic[R]):
         try:
             result = self._fn(*args)
         except Exception as err:  # noqa: BLE001 - a compiler failure, or a bad argument:
+            if (stop := exit_within(err)) is not err:  # a signal's stop during the compilation
+                raise stop from err
             result = self.eager(*args)  # a bad argument raises here, with eager's error
             root: BaseException = err
             # BackendCompilerFailed keeps the compiler's own error as inner_exception

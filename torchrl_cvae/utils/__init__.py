@@ -1,4 +1,5 @@
-"""Run utilities: atomic checkpoints, random-number state and mixed precision."""
+"""Run utilities: atomic checkpoints, random-number state, mixed precision, and the exit behind an
+error."""
 
 from torchrl_cvae.utils.checkpoint import (
     CheckpointWriteError,
@@ -9,6 +10,7 @@ from torchrl_cvae.utils.checkpoint import (
     save_checkpoint,
     set_rng_state,
 )
+from torchrl_cvae.utils.exits import exit_within
 from torchrl_cvae.utils.precision import PRECISIONS, autocast, float32_outputs
 
 __all__ = [
@@ -17,6 +19,7 @@ __all__ = [
     "CorruptCheckpointError",
     "NonFiniteStateError",
     "autocast",
+    "exit_within",
     "float32_outputs",
     "get_rng_state",
     "load_checkpoint",
