@@ -37,14 +37,15 @@ chain_c() {
 # The control of the learning-unchanged check: seeds 0-4 of cvae_mbpo one per process, on this
 # code and CPU (the committed single-seed runs ran on other code and an AVX-512 CPU), into
 # runs_single/; run like chain_b, from the main checkout inside the worktree.
-chain_single() {
-    for seed in 0 1 2 3 4; do
+single() {  # $@: seeds of cvae_mbpo, one process each, into runs_single/
+    for seed in "$@"; do
         nice -n 19 $PY sota_scripts/cvae_mbpo.py task=inverted_pendulum algorithm=cvae_mbpo \
             seed=$seed total_frames=5000 checkpoint_every_epochs=1 threads=1 progress=false \
             resume=auto 'run_dir='$EXP'/runs_single/${algorithm.name}/seed${seed}' \
             >> $EXP/run_single_cvae_mbpo_$seed.log 2>&1
     done
 }
+chain_single() { single 0 1 2 3 4; }
 # As run since 2026-12-22 10:19 UTC, after a fourth shutdown whose restored machine kept the runs'
 # text files but none of their checkpoints (mbpo seeds 0-4 at 1,000 env steps, kept in
 # runs_interrupted/2026-12-22_1016/): runs that fit in one session, one chain per core, from the
@@ -54,4 +55,8 @@ chain_d() {
     stacked sac 5,6,7,8,9; stacked cvae_no_adapt 5,6,7,8,9; stacked ampo 0,1,2,3,4
 }
 chain_e() { chain_single; stacked cvae_mbpo 5,6,7,8,9; stacked mbpo 5,6,7,8,9; stacked ampo 5,6,7,8,9; }
+# Queued at 2026-12-22 13:40 UTC in place of chain_e's last step, to start when its mbpo seeds 5-9 end:
+# the control replicated on seeds 5-9 (the rule stated in README.md before these runs), then ampo
+# seeds 5-9.
+chain_f() { single 5 6 7 8 9; stacked ampo 5,6,7,8,9; }
 if [ "$#" -gt 0 ]; then "$@"; fi
