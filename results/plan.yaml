@@ -17,6 +17,13 @@
   algorithms: [cvae_mbpo, mbpo, sac, cvae_no_adapt, ampo]
   seeds: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9]
   env_steps: 5000
+- experiment: paper150_inverted_pendulum_10seeds
+  why: the learning-unchanged control, one process per seed (seeds 0-4, then 5-9 to replicate)
+  task: inverted_pendulum
+  algorithms: [cvae_mbpo]
+  runs: runs_single/{algorithm}/seed{seed}
+  seeds: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9]
+  env_steps: 5000
 - experiment: paper150_reacher3d
   why: Fig. 9, claim (a)
   task: reacher3d
