@@ -325,4 +325,8 @@ def declared() -> list:
 
 
 def scopes() -> list[Scope]:
-    return [Scope(RECORD, sections=("Learning unchanged",), kinds=("bullets",))]
+    # The replication's rule is stated before its runs: its numbers are settings, not results.
+    rule = ("Learning unchanged? The control again, on seeds 5-9: the rule",)
+    return [
+        Scope(RECORD, sections=("Learning unchanged",), kinds=("bullets",), skip_sections=rule)
+    ]
