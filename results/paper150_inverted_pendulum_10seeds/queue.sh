@@ -59,4 +59,8 @@ chain_e() { chain_single; stacked cvae_mbpo 5,6,7,8,9; stacked mbpo 5,6,7,8,9; s
 # the control replicated on seeds 5-9 (the rule stated in README.md before these runs), then ampo
 # seeds 5-9.
 chain_f() { single 5 6 7 8 9; stacked ampo 5,6,7,8,9; }
+# Queued at 14:16 UTC in place of chain_d's last step, to start when its cvae_no_adapt seeds 5-9
+# end: seeds 9 and 8 of the control on the other core (chain_f skips them once they have finished),
+# then ampo seeds 0-4.
+chain_g() { single 9 8; stacked ampo 0,1,2,3,4; }
 if [ "$#" -gt 0 ]; then "$@"; fi
