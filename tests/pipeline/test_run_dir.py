@@ -155,6 +155,35 @@ def test_config_yaml_is_replaced_atomically(finished_run, monkeypatch):
     assert len(pd.read_csv(finished_run / "metrics.csv")) == 2
 
 
+def test_a_run_that_another_live_process_here_runs_is_refused_and_left_as_it_is(tmp_path):
+    """A second start of a sweep whose first is still going: resume=auto would clear a folder
+    without a checkpoint, and two processes would interleave one CSV."""
+    import socket
+    import subprocess
+    import sys
+
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "metrics.csv").write_text("env_steps\n100\n")  # before its first checkpoint
+    other = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(120)"])
+    try:
+        status = {"state": "running", "host": socket.gethostname(), "pid": other.pid}
+        (run / "status.json").write_text(json.dumps(status))
+        for resume in ("resume=auto", "resume=true", "resume=false"):
+            with pytest.raises(RunError, match=rf"is being run by process {other.pid} on this "):
+                cvae_mbpo.train(cfg_of(run, resume))
+        assert sorted(p.name for p in run.iterdir()) == ["metrics.csv", "status.json"]
+        (run / "status.json").write_text(json.dumps({**status, "host": "elsewhere"}))
+        with pytest.raises(RunError, match="stopped before its first checkpoint"):
+            cvae_mbpo.train(cfg_of(run))  # another host's pid cannot be checked: not refused
+    finally:
+        other.kill()
+        other.wait()
+    (run / "status.json").write_text(json.dumps(status))  # its process gone: a killed run
+    cvae_mbpo.train(cfg_of(run, "resume=auto", "total_frames=100"))  # started over
+    assert json.loads((run / "status.json").read_text())["state"] == "finished"
+
+
 def test_run_dir_that_is_a_file_or_below_one(tmp_path):
     (tmp_path / "file").write_text("")
     with pytest.raises(RunError, match=r"run_dir=.*/file is a file; choose a folder path"):

@@ -26,6 +26,7 @@ from typing import Any
 import yaml
 from omegaconf import DictConfig, OmegaConf
 
+from torchrl_cvae.pipeline.run_owner import live_owner
 from torchrl_cvae.utils import CorruptCheckpointError, exit_within, load_checkpoint
 
 #: Keys a resumed run may change: where the folder is, how far to go, what it shows and keeps.
@@ -129,6 +130,12 @@ def check_run_dir(cfg: DictConfig) -> RunStart:
     run killed before its first checkpoint here: it starts over.)"""
     files = RunFiles(cfg.run_dir)
     _check_folder_path(files.run_dir)
+    if (owner := live_owner(read_status(files.status))) is not None:
+        raise RunError(
+            f"{files.run_dir} is being run by process {owner} on this host (its status.json); "
+            f"wait for it to end or stop it (kill {owner}) first. If that process is not this "
+            "run's, delete the folder's status.json."
+        )
     if cfg.resume == "auto":
         if not os.path.isfile(files.checkpoint):
             # a run killed before its first checkpoint: start it over, forgetting that start

@@ -32,6 +32,7 @@ from hydra.core.hydra_config import HydraConfig
 from hydra.experimental.callback import Callback
 from omegaconf import DictConfig
 from torchrl_cvae.pipeline.run_dir import RunFiles, read_status
+from torchrl_cvae.pipeline.run_owner import process_alive
 
 JOB_FILE = "job.json"
 
@@ -47,16 +48,6 @@ class RunRow:
     total_frames: int | None = None
     eval_return: float | None = None
     error: str = ""
-
-
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:  # someone else's process: alive
-        return True
-    return True
 
 
 def _last_row(path: str) -> dict[str, str] | None:
@@ -76,7 +67,7 @@ def run_row(run_dir: str) -> RunRow:
         return RunRow(run_dir, "unknown", error="no readable status.json")
     state = status.get("state", "unknown")
     if state == "running" and status.get("host") == socket.gethostname():
-        if not _alive(int(status.get("pid", -1))):
+        if not process_alive(int(status.get("pid", -1))):
             state = "killed"
     row = RunRow(
         run_dir,
