@@ -38,7 +38,7 @@ RECORD = f"{STACKED}/README.md"
 
 @dataclass(frozen=True)
 class Check:
-    """One learning-unchanged comparison: seeds 0-4 of ``algorithm`` one per process (the runs
+    """One learning-unchanged comparison: ``seeds`` of ``algorithm`` one per process (the runs
     under ``single``, labelled ``single_label`` as the aggregate labels them) against the same
     seeds stacked in one process (``runs/<algorithm>`` of this experiment), the aggregate's
     folder ``aggregate``."""
@@ -47,6 +47,7 @@ class Check:
     single: str
     single_label: str
     aggregate: str
+    seeds: tuple[int, ...] = (0, 1, 2, 3, 4)
 
     @property
     def stacked_label(self) -> str:
@@ -69,13 +70,13 @@ SAC = Check("sac", f"{IP}/runs/sac", "sac", f"{STACKED}/aggregate_stacked_sac")
 
 
 def _runs(f: Files, check: Check) -> pd.DataFrame:
-    """Seeds 0-4 of the check's algorithm, single-seed and stacked, labelled as its aggregate."""
+    """The check's seeds of its algorithm, single-seed and stacked, labelled as its aggregate."""
 
     def load():
-        single = f.runs(check.single, seeds=(0, 1, 2, 3, 4))
+        single = f.runs(check.single, seeds=check.seeds)
         if check.single_label != check.algorithm:
             single = single.assign(algorithm=check.single_label)
-        stacked = f.runs(f"{STACKED}/runs/{check.algorithm}", seeds=(0, 1, 2, 3, 4))
+        stacked = f.runs(f"{STACKED}/runs/{check.algorithm}", seeds=check.seeds)
         return pd.concat([single, stacked.assign(algorithm=check.stacked_label)], ignore_index=True)
 
     return f.cached(("stacked_vs_single", check), load)
