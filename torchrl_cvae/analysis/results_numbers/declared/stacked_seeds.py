@@ -65,6 +65,22 @@ CONTROL = Check(
     "cvae_mbpo:single",
     f"{STACKED}/aggregate_stacked_cvae_mbpo_control",
 )
+#: The control replicated on seeds 5-9 (its rule stated in the page before the runs), and the
+#: two sides' ten seeds together (reported beside it).
+REPLICATION = Check(
+    "cvae_mbpo",
+    f"{STACKED}/runs_single/cvae_mbpo",
+    "cvae_mbpo:single",
+    f"{STACKED}/aggregate_stacked_cvae_mbpo_control_5_9",
+    seeds=(5, 6, 7, 8, 9),
+)
+CONTROL_10 = Check(
+    "cvae_mbpo",
+    f"{STACKED}/runs_single/cvae_mbpo",
+    "cvae_mbpo:single",
+    "",  # no aggregate: only the test is quoted
+    seeds=tuple(range(10)),
+)
 MBPO = Check("mbpo", f"{IP}/runs/mbpo", "mbpo", f"{STACKED}/aggregate_stacked_mbpo")
 SAC = Check("sac", f"{IP}/runs/sac", "sac", f"{STACKED}/aggregate_stacked_sac")
 
@@ -270,6 +286,42 @@ def declared() -> list:
             RECORD,
             "the claims' 10-seed comparisons",
             "the number of seeds the experiment runs, a setting",
+        ),
+        Quote(
+            RECORD,
+            "Steps to 140 are the same on both sides**: 2,250 to 4,250 env steps (median 3,000) "
+            "stacked, 2,250 to 4,250 (median 3,000) single-seed.",
+            lambda f: [steps(threshold("inverted_pendulum")), *_ranges(f, REPLICATION)],
+            source="runs_single/ and runs/ (their metrics.csv), seeds 5-9",
+        ),
+        Quote(
+            RECORD,
+            "The test does not reject**: p = 0.58. *Not replicated*: the head start of seeds 0-4 "
+            "reads as chance, or as an effect too small for five seeds, and the 10-seed "
+            "comparisons of stacked runs",
+            lambda f: [f"{_mwu_less(f, REPLICATION):.2f}", GIVEN],
+            source="runs_single/ and runs/ (their metrics.csv), seeds 5-9",
+            why="10: the number of seeds of the claims' comparisons, a setting",
+            holds=lambda f: _mwu_less(f, REPLICATION) >= 0.05,  # the rule's alpha
+        ),
+        Quote(
+            RECORD,
+            "on all ten seeds of each side the same test gives p = 0.059, the stacked median "
+            "2,750 against 3,500; the mean return over the evaluations from 500 to 5,000 env "
+            "steps is 101.0 single-seed and 101.9 stacked on seeds 5-9, 98.2 and 103.5 on all ten",
+            lambda f: [
+                f"{_mwu_less(f, CONTROL_10):.3f}",
+                steps(_median_first(f, CONTROL_10, CONTROL_10.stacked_label)),
+                steps(_median_first(f, CONTROL_10, CONTROL_10.single_label)),
+                GIVEN,
+                GIVEN,
+                _mean_from(f, REPLICATION, REPLICATION.single_label),
+                _mean_from(f, REPLICATION, REPLICATION.stacked_label),
+                _mean_from(f, CONTROL_10, CONTROL_10.single_label),
+                _mean_from(f, CONTROL_10, CONTROL_10.stacked_label),
+            ],
+            source="runs_single/ and runs/ (their metrics.csv), seeds 0-9",
+            why="500 and 5,000: the span averaged over (after the random phase, the budget)",
         ),
         Quote(
             RECORD,
