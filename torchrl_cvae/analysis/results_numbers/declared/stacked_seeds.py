@@ -147,6 +147,11 @@ def _mean_from(f: Files, check: Check, label: str, first: int = 500) -> str:
     return f1(rows.groupby("env_steps")["return"].mean().mean())
 
 
+def _means_from(f: Files, check: Check) -> list[str]:
+    """:func:`_mean_from` of the single-seed runs, then of the stacked ones."""
+    return [_mean_from(f, check, label) for label in (check.single_label, check.stacked_label)]
+
+
 def _mwu_less(f: Files, check: Check) -> float:
     """One-sided Mann-Whitney p of the stacked seeds' steps to threshold being lower."""
     stacked = _firsts(f, check, check.stacked_label)
@@ -251,8 +256,7 @@ def declared() -> list:
             lambda f: [
                 GIVEN,
                 GIVEN,
-                _mean_from(f, CONTROL, CONTROL.single_label),
-                _mean_from(f, CONTROL, CONTROL.stacked_label),
+                *_means_from(f, CONTROL),
             ],
             source="the runs' metrics.csv",
             why="500 and 5,000: the span averaged over (after the random phase, the budget)",
@@ -315,10 +319,8 @@ def declared() -> list:
                 steps(_median_first(f, CONTROL_10, CONTROL_10.single_label)),
                 GIVEN,
                 GIVEN,
-                _mean_from(f, REPLICATION, REPLICATION.single_label),
-                _mean_from(f, REPLICATION, REPLICATION.stacked_label),
-                _mean_from(f, CONTROL_10, CONTROL_10.single_label),
-                _mean_from(f, CONTROL_10, CONTROL_10.stacked_label),
+                *_means_from(f, REPLICATION),
+                *_means_from(f, CONTROL_10),
             ],
             source="runs_single/ and runs/ (their metrics.csv), seeds 0-9",
             why="500 and 5,000: the span averaged over (after the random phase, the budget)",
@@ -365,9 +367,7 @@ def declared() -> list:
             lambda f: [GIVEN, GIVEN, _mean_from(f, SAC, SAC.single_label)],
             source="the runs' metrics.csv",
             why="500 and 5,000: the span averaged over (after the random phase, the budget)",
-            holds=lambda f: (
-                _mean_from(f, SAC, SAC.single_label) == _mean_from(f, SAC, SAC.stacked_label)
-            ),
+            holds=lambda f: len(set(_means_from(f, SAC))) == 1,
         ),
         Unchecked(
             RECORD,
