@@ -25,4 +25,28 @@ chain_a() {
         for algorithm in cvae_mbpo mbpo sac cvae_no_adapt ampo; do stacked $algorithm $seeds; done
     done
 }
+# Since 2026-12-24: a new machine between sessions keeps no checkpoint, and five model-based seeds
+# in one process run 2-3 hours on one core (MBPO, AMPO and the ablation longer than a session), so
+# the model-based algorithms run one seed per process (35-55 minutes each), seed by seed across
+# the algorithms, and SAC keeps five seeds in one process. chain_b takes seeds 0-4, chain_c 5-9,
+# one chain per core.
+single() {  # $1: algorithm, then its seeds, one process each
+    local algorithm=$1
+    shift
+    for seed in "$@"; do
+        nice -n 19 $PY sota_scripts/cvae_mbpo.py task=reacher algorithm="$algorithm" seed="$seed" \
+            total_frames=10000 checkpoint_every_epochs=1 "$KEEP" threads=1 progress=false \
+            resume=auto 'run_dir='$EXP'/runs/${algorithm.name}/seed${seed}' \
+            >> $EXP/run_"$algorithm"_"$seed".log 2>&1
+    done
+}
+by_seed() {  # $1: SAC's comma-separated seeds, then the seeds of the model-based algorithms
+    stacked sac "$1"
+    shift
+    for seed in "$@"; do
+        for algorithm in cvae_mbpo mbpo cvae_no_adapt ampo; do single $algorithm $seed; done
+    done
+}
+chain_b() { by_seed 0,1,2,3,4 0 1 2 3 4; }
+chain_c() { by_seed 5,6,7,8,9 5 6 7 8 9; }
 if [ "$#" -gt 0 ]; then "$@"; fi
