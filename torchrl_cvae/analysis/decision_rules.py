@@ -32,16 +32,18 @@ and with ``--out`` writes them (``claim_<x>.md``, ``claim_<x>.json``) with the c
   episodes): per seed, the mean over all its episodes of the first step within 2 cm of the target,
   an episode that never gets there counting as :data:`NEVER_WITHIN`; a one-sided Mann-Whitney U
   test of the per-seed means (``cvae_mbpo`` first against ``mbpo``) at :data:`ALPHA`.
+
+With ``--interim --tasks <a part of the rule's tasks>`` (claims (a) and (c)) it gives no verdict:
+:mod:`torchrl_cvae.analysis.interim_rules` says what the comparisons that have run already settle
+in the rule's Holm family, whatever the others give.
 """
 
 from __future__ import annotations
 
-import argparse
-import json
 import math
 import os
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
@@ -50,11 +52,9 @@ from scipy import stats
 
 from torchrl_cvae.analysis.aggregate import (
     DEFAULT_THRESHOLDS,
-    load_runs,
     normalized_scores,
     seeded_numpy,
 )
-from torchrl_cvae.analysis.figure_files import command_of
 from torchrl_cvae.pipeline.run_dir import read_status
 
 __all__ = [
@@ -374,56 +374,10 @@ def markdown(comparisons: Sequence[Comparison], verdict: str) -> str:
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("claim", choices=("a", "c", "e"))
-    parser.add_argument("paths", nargs="+", help="run folders (a, c) or trajectory JSON files (e)")
-    parser.add_argument("--out", default=None, help="folder for claim_<x>.md and .json")
-    parser.add_argument(
-        "--tasks", nargs="+", default=None, help="(a, c) other tasks than the rule's: another rule"
-    )
-    args = parser.parse_args(argv)
-    if args.claim == "e":
-        reports = []
-        for path in args.paths:
-            with open(path) as f:
-                reports.append(json.load(f))
-        comparisons, verdict = claim_e(reports)
-        beside: dict = {"per_seed_mean_step_within": within_steps(reports)}
-    else:
-        runs = load_runs(args.paths)
-        rule, tasks = (claim_a, CLAIM_A_TASKS) if args.claim == "a" else (claim_c, CLAIM_C_TASKS)
-        tasks = tuple(args.tasks or tasks)
-        comparisons, verdict = rule(runs, tasks)
-        runs = runs[runs.task.isin(tasks)]  # what is reported beside: the rule's tasks too
-        others = CLAIM_A_BASELINES if args.claim == "a" else ("cvae_no_adapt",)
-        beside = {"probability_of_improvement": probability_of_improvement(runs, others)}
-        if args.claim == "c":
-            beside["fell_back"] = {
-                f"{a}/{t}": fell_back(runs, a, t)
-                for t in sorted(runs.task.unique())
-                for a in (METHOD, "cvae_no_adapt")
-            }
-    text = markdown(comparisons, verdict)
-    print(text, end="")
-    for key, value in beside.items():
-        print(f"{key}: {value}")
-    if args.out:
-        os.makedirs(args.out, exist_ok=True)
-        stem = os.path.join(args.out, f"claim_{args.claim}")
-        with open(f"{stem}.md", "w") as f:
-            f.write(f"```bash\n{command_of(argv)}\n```\n\n{text}")
-        with open(f"{stem}.json", "w") as f:
-            json.dump(
-                {
-                    "command": command_of(argv),
-                    "alpha": ALPHA,
-                    "verdict": verdict,
-                    "comparisons": [asdict(c) for c in comparisons],
-                    **beside,
-                },
-                f,
-                indent=1,
-            )
+    """The command line (``torchrl-cvae-decide``); see :mod:`torchrl_cvae.analysis.decide`."""
+    from torchrl_cvae.analysis.decide import main as decide
+
+    decide(argv)
 
 
 if __name__ == "__main__":
