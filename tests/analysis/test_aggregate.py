@@ -177,7 +177,9 @@ def test_label_tells_the_same_algorithm_from_two_experiments_apart(tmp_path):
     single, stacked = str(tmp_path / "single"), str(tmp_path / "stacked")
     loaded = aggregate.load_runs([single, stacked], variants={stacked: "stacked"})
     assert sorted(zip(loaded.algorithm, loaded["return"])) == [
-        ("a", 1), ("a:k10", 3), ("a:stacked", 2)
+        ("a", 1),
+        ("a:k10", 3),
+        ("a:stacked", 2),
     ]
     with pytest.raises(SystemExit, match="not aggregated"):
         aggregate.load_runs([single], variants={stacked: "stacked"})
@@ -219,7 +221,9 @@ def test_costs_up_to_the_last_step_all_seeds_reached(tmp_path):
 
 def test_curves_can_start_past_a_random_phase(sweep, tmp_path, monkeypatch):
     figures = []
-    monkeypatch.setattr(curve_figures, "save_figure", lambda fig, path, dpi: figures.append(fig) or [])
+    monkeypatch.setattr(
+        curve_figures, "save_figure", lambda fig, path, dpi: figures.append(fig) or []
+    )
     curve_figures.plot_curves(aggregate.load_runs([str(sweep)]), str(tmp_path), from_step=200)
     lines = [
         line for fig in figures for line in fig.axes[0].lines if line.get_label() != "sac final"
@@ -232,7 +236,9 @@ def test_curve_labels_count_each_algorithms_seeds(tmp_path, monkeypatch):
     for seed in (0, 1):
         write_run(tmp_path, "reacher", "mbpo", seed, [-60, -30])
     figures = []
-    monkeypatch.setattr(curve_figures, "save_figure", lambda fig, path, dpi: figures.append(fig) or [])
+    monkeypatch.setattr(
+        curve_figures, "save_figure", lambda fig, path, dpi: figures.append(fig) or []
+    )
     curve_figures.plot_curves(aggregate.load_runs([str(tmp_path)]), str(tmp_path))
     labels = [line.get_label() for line in figures[0].axes[0].lines]
     assert labels == ["cvae_mbpo (1 seed)", "mbpo (2 seeds)"]
@@ -245,14 +251,20 @@ def test_provenance_names_each_runs_commits_in_order(sweep):
         json.dumps(dict(commit=c, dirty=d, versions={"torch": t, "torchrl": "0.14.1"}))
         for c, d, t in records
     ]
+    lines[1:] = [  # the later starts record their CPU; the first is older than the field
+        json.dumps({**json.loads(line), "cpu_capability": cpu})
+        for line, cpu in zip(lines[1:], ("AVX2", "AVX512"))
+    ]
     (run / "provenance.jsonl").write_text("\n".join(lines) + "\n")
     table = aggregate.run_provenance(aggregate.load_runs([str(sweep)])).set_index(
         ["task", "algorithm", "seed"]
     )
     row = table.loc[("reacher", "sac", 1)]
     assert (row.starts, row.commits, row.torch) == (3, "aaaaaaa bbbbbbb+dirty", "2.14.1")
+    assert row.cpu == "not recorded AVX2 AVX512"
     older = table.loc[("reacher", "sac", 0)]
-    assert (older.starts, older.commits) == (0, "not recorded") and older.torch is None
+    assert (older.starts, older.commits, older.cpu) == (0, "not recorded", "not recorded")
+    assert older.torch is None
 
 
 @pytest.mark.slow  # trains a run (or runs the command end to end)

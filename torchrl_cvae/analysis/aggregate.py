@@ -23,7 +23,8 @@ Reads every run folder under the given paths (``config.yaml`` for task, algorith
   (mean, min, max over seeds), seconds in model rollouts, and a rollout gate's kept share and
   mean branch length.
 * ``provenance.csv``: per run, how many times it was started or resumed, the commits it ran on
-  (``+dirty`` where the code differed) and the torch and torchrl versions of its last start,
+  (``+dirty`` where the code differed), the CPU instruction sets it ran on, and the torch and
+  torchrl versions of its last start,
   from its ``provenance.jsonl`` ("not recorded" for runs older than that file).
 * ``curves_<task>.png``, ``.pdf`` and ``.csv``: the paper's panel (mean return against env steps
   with the min-max band over seeds, one line per algorithm, SAC's final return, mean over seeds,
@@ -188,7 +189,8 @@ def run_costs(runs: pd.DataFrame) -> pd.DataFrame:
 
 def run_provenance(runs: pd.DataFrame) -> pd.DataFrame:
     """Per run: its starts and resumes, the commits they ran (short, in order, ``+dirty`` where
-    the code differed), and the torch and torchrl versions of its last start."""
+    the code differed), the CPU instruction sets they ran on (in order; ``not recorded`` for a
+    record older than the field), and the torch and torchrl versions of its last start."""
 
     def code(record: dict) -> str:
         commit = record.get("commit")
@@ -205,6 +207,10 @@ def run_provenance(runs: pd.DataFrame) -> pd.DataFrame:
                 seed=seed,
                 starts=len(records),
                 commits=" ".join(dict.fromkeys(map(code, records))) or "not recorded",
+                cpu=" ".join(
+                    dict.fromkeys(r.get("cpu_capability", "not recorded") for r in records)
+                )
+                or "not recorded",
                 torch=versions.get("torch"),
                 torchrl=versions.get("torchrl"),
             )

@@ -2,7 +2,9 @@
 
 Each line records the command line, the Hydra overrides of the job, the git commit of the code
 (and whether the code, :data:`CODE_PATHS`, differed from it; changed results do not count), the
-versions of Python and of the packages that set the numbers, the host and the torch threads. A
+versions of Python and of the packages that set the numbers, the host, the CPU's instruction set
+as torch uses it (``cpu_capability``: a rerun of a seed on another one is another run) and the
+torch threads. A
 run extended or resumed on other code gets a second line, so a results table can name the code
 of every segment of every run.
 """
@@ -93,6 +95,7 @@ def provenance_record(resumed: bool) -> dict[str, Any]:
         python=platform.python_version(),
         versions=package_versions(),
         host=socket.gethostname(),
+        cpu_capability=torch.backends.cpu.get_cpu_capability(),
         torch_threads=torch.get_num_threads(),
     )
 
