@@ -10,9 +10,9 @@ One module a page or section: ``claim_a``, ``claim_c``, ``claim_d``, ``claim_e``
 ``verdicts`` (the verdict tables of the results index and the README), ``calibration``, ``gating``
 and ``efficiency`` (``docs/beyond-the-paper.md`` and ``docs/results/efficiency.md``),
 ``algorithm_pages`` (``docs/algorithms/``), ``records`` (the run tables of ``results/*/README.md``),
-``planning``, ``benchmarks`` and ``stacked_seeds`` (the learning-unchanged check of stacked
-seeds); ``common`` holds the queries of the runs they share. Each has a
-``declared()``; :data:`DECLARED` lists them in that order.
+``planning``, ``benchmarks``, ``stacked_seeds`` (the learning-unchanged check of stacked seeds)
+and ``ten_seeds`` (InvertedPendulum at ten seeds); ``common`` holds the queries of the runs they
+share. Each has a ``declared()``; :data:`DECLARED` lists them in that order.
 """
 
 from __future__ import annotations
@@ -31,6 +31,7 @@ from torchrl_cvae.analysis.results_numbers.declared import (
     planning,
     records,
     stacked_seeds,
+    ten_seeds,
     verdicts,
 )
 from torchrl_cvae.analysis.results_numbers.declared.algorithm_pages import ALGORITHMS
@@ -63,6 +64,7 @@ DECLARED: list = [
     *planning.declared(),
     *benchmarks.declared(),
     *stacked_seeds.declared(),
+    *ten_seeds.declared(),
 ]
 
 SCOPES: list[Scope] = [
@@ -81,4 +83,5 @@ SCOPES: list[Scope] = [
     *planning.scopes(),
     *benchmarks.scopes(),
     *stacked_seeds.scopes(),
+    *ten_seeds.scopes(),
 ]
