@@ -65,6 +65,7 @@ DECLARED: list = [
     *benchmarks.declared(),
     *stacked_seeds.declared(),
     *ten_seeds.declared(),
+    *ten_seeds.claim_pages(),
 ]
 
 SCOPES: list[Scope] = [

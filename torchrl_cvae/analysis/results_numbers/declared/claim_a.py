@@ -99,11 +99,6 @@ def declared() -> list:
         return [v for v in first_reaching(runs, a, threshold("inverted_pendulum")).values()]
 
     return [
-        Quote(
-            CLAIM_A,
-            "AMPO reached InvertedPendulum's threshold sooner on its 3 seeds",
-            lambda f: [integer(n_seeds(ip(f), "ampo"))],
-        ),
         Table(
             CLAIM_A,
             "| algorithm | at 1,000 | at 2,000 | at 3,000 | at 4,000 | at 5,000 | env steps to 140, "

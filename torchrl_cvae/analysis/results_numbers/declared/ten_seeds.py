@@ -16,6 +16,7 @@ import pandas as pd
 from torchrl_cvae.analysis.decision_rules import fell_back
 from torchrl_cvae.analysis.interim_rules import FAMILY, interim, settles
 from torchrl_cvae.analysis.results_numbers import (
+    GIVEN,
     Files,
     Quote,
     Scope,
@@ -26,11 +27,15 @@ from torchrl_cvae.analysis.results_numbers import (
     steps,
 )
 from torchrl_cvae.analysis.results_numbers.declared.common import (
+    CLAIM_A,
+    CLAIM_C,
     IP,
     at,
     first_reaching,
+    ip,
     iqm_text,
     mean_at,
+    n_seeds,
     threshold,
 )
 
@@ -66,7 +71,7 @@ def _returns_rows(f: Files) -> dict[str, list[str]]:
     return out
 
 
-def _comparisons(f: Files, claim: str) -> dict:
+def comparisons(f: Files, claim: str) -> dict:
     """The interim comparisons of ``claim`` on this task, by baseline."""
 
     def compute():
@@ -77,12 +82,12 @@ def _comparisons(f: Files, claim: str) -> dict:
 
 
 def _settle(f: Files, claim: str, other: str, reverse: bool = False) -> str:
-    c = _comparisons(f, claim)[other]
+    c = comparisons(f, claim)[other]
     return settles(c.p_reverse if reverse else c.p, FAMILY[claim])
 
 
 def _interim_rows(f: Files, claim: str) -> dict[str, list[str]]:
-    comparisons = _comparisons(f, claim).values()
+    found = comparisons(f, claim).values()
     m = FAMILY[claim]
     return {
         c.other: [
@@ -93,7 +98,7 @@ def _interim_rows(f: Files, claim: str) -> dict[str, list[str]]:
             sig(c.p_reverse, 2),
             settles(c.p, m),
         ]
-        for c in comparisons
+        for c in found
     }
 
 
@@ -104,23 +109,23 @@ def _reached(f: Files, algorithm: str) -> int:
 
 
 def _claim_a_bullet(f: Files) -> list[str]:
-    comparisons = _comparisons(f, "a")
-    reverse = [c.p_reverse for c in comparisons.values()]
+    found = comparisons(f, "a")
+    reverse = [c.p_reverse for c in found.values()]
     return [
-        steps(comparisons["mbpo"].median_method),
+        steps(found["mbpo"].median_method),
         integer(threshold(TASK)),
         integer(_reached(f, "sac")),
-        integer(comparisons["sac"].n_other),
+        integer(found["sac"].n_other),
         sig(min(reverse), 2),
         sig(max(reverse), 2),
     ]
 
 
 def _claim_a_holds(f: Files) -> bool:
-    comparisons = _comparisons(f, "a")
+    found = comparisons(f, "a")
     slower = all(_settle(f, "a", o) == "cannot reject" for o in ("mbpo", "ampo", "ddpg"))
-    same = comparisons["mbpo"].median_method == comparisons["mbpo"].median_other
-    reverse = all(c.p_reverse > 0.05 for c in comparisons.values())
+    same = found["mbpo"].median_method == found["mbpo"].median_other
+    reverse = all(c.p_reverse > 0.05 for c in found.values())
     return slower and same and reverse and _settle(f, "a", "sac") == "rejects"
 
 
@@ -163,8 +168,8 @@ def declared() -> list:
             RECORD,
             "The two are level (medians 2,750 and 2,875), and neither test rejects.",
             lambda f: [
-                steps(_comparisons(f, "c")["cvae_no_adapt"].median_method),
-                steps(_comparisons(f, "c")["cvae_no_adapt"].median_other),
+                steps(comparisons(f, "c")["cvae_no_adapt"].median_method),
+                steps(comparisons(f, "c")["cvae_no_adapt"].median_other),
             ],
             source="the runs (torchrl-cvae-decide c --interim)",
             holds=lambda f: (
@@ -199,3 +204,123 @@ def declared() -> list:
 
 def scopes() -> list[Scope]:
     return [Scope(RECORD, sections=(SECTION,), kinds=("tables", "bullets"))]
+
+
+def _p(claim: str, other: str, reverse: bool = False):
+    """A comparison's raw one-sided p (or reverse p) as the pages print it."""
+
+    def value(f: Files) -> str:
+        c = comparisons(f, claim)[other]
+        return sig(c.p_reverse if reverse else c.p, 2)
+
+    return value
+
+
+def _cannot_reject(claim: str, *others: str):
+    return lambda f: all(_settle(f, claim, o) == "cannot reject" for o in others)
+
+
+def claim_pages() -> list:
+    """The claim pages' sentences that rest on these runs: claim (a)'s verdict and its section
+    "The rule so far", claim (c)'s section of that name."""
+    a = comparisons
+    return [
+        Quote(
+            CLAIM_A,
+            "AMPO's head start on InvertedPendulum's 3 seeds did not hold at 10. At 10 seeds on "
+            "InvertedPendulum the decision rule can no longer give *supported*, whatever Reacher's "
+            "10-seed runs give",
+            lambda f: [
+                integer(n_seeds(ip(f), "ampo")),
+                integer(n_seeds(ten(f), "ampo")),
+                integer(n_seeds(ten(f), "cvae_mbpo")),
+                GIVEN,
+            ],
+            source="the 5- and 10-seed runs",
+            why="Reacher's 10: the number of seeds its experiment is to run, a setting",
+            holds=_cannot_reject("a", "mbpo", "ampo", "ddpg"),
+        ),
+        Quote(
+            CLAIM_A,
+            "at 10 seeds AMPO's median was 3,000 env steps, CVAE-MBPO's 2,750 (below).",
+            lambda f: [
+                integer(n_seeds(ten(f), "ampo")),
+                steps(a(f, "a")["ampo"].median_other),
+                steps(a(f, "a")["ampo"].median_method),
+            ],
+            source="the 10-seed runs",
+        ),
+        Quote(
+            CLAIM_A,
+            "in the rule's Holm family of 8 or any part of it: one-sided p = 0.41, 0.27 and 0.22, "
+            "medians of 2,750 env steps to 140 for CVAE-MBPO against 2,750, 3,000 and 5,250 "
+            "(DDPG reached 140 on 1 seed of 3).",
+            lambda f: [
+                integer(FAMILY["a"]),
+                *(_p("a", o)(f) for o in ("mbpo", "ampo", "ddpg")),
+                steps(a(f, "a")["mbpo"].median_method),
+                integer(threshold(TASK)),
+                *(steps(a(f, "a")[o].median_other) for o in ("mbpo", "ampo", "ddpg")),
+                integer(threshold(TASK)),
+                integer(_reached(f, "ddpg")),
+                integer(a(f, "a")["ddpg"].n_other),
+            ],
+            source="the 10-seed runs (torchrl-cvae-decide a --interim)",
+            holds=_cannot_reject("a", "mbpo", "ampo", "ddpg"),
+        ),
+        Quote(
+            CLAIM_A,
+            "(p = 0.000041 ≤ 0.05 / 8): SAC reached 140 on 1 seed of 10.",
+            lambda f: [
+                _p("a", "sac")(f),
+                GIVEN,
+                integer(FAMILY["a"]),
+                integer(threshold(TASK)),
+                integer(_reached(f, "sac")),
+                integer(a(f, "a")["sac"].n_other),
+            ],
+            source="the 10-seed runs (torchrl-cvae-decide a --interim)",
+            why="0.05: the rule's family-wise level",
+            holds=lambda f: _settle(f, "a", "sac") == "rejects",
+        ),
+        Quote(
+            CLAIM_A,
+            "the reverse tests give p = 0.62 to 1.0.",
+            lambda f: [
+                sig(min(c.p_reverse for c in a(f, "a").values()), 2),
+                sig(max(c.p_reverse for c in a(f, "a").values()), 2),
+            ],
+            source="the 10-seed runs (torchrl-cvae-decide a --interim)",
+        ),
+        Quote(
+            CLAIM_C,
+            "medians of 2,750 and 2,875 env steps to 140 with and without adaptation; the "
+            "one-sided test gives p = 0.59, the reverse test 0.44, so neither can reject in the "
+            "rule's Holm family of 3",
+            lambda f: [
+                steps(a(f, "c")["cvae_no_adapt"].median_method),
+                steps(a(f, "c")["cvae_no_adapt"].median_other),
+                integer(threshold(TASK)),
+                _p("c", "cvae_no_adapt")(f),
+                _p("c", "cvae_no_adapt", reverse=True)(f),
+                integer(FAMILY["c"]),
+            ],
+            source="the 10-seed runs (torchrl-cvae-decide c --interim)",
+            holds=lambda f: (
+                _settle(f, "c", "cvae_no_adapt") == "cannot reject"
+                and _settle(f, "c", "cvae_no_adapt", reverse=True) == "cannot reject"
+            ),
+        ),
+        Quote(
+            CLAIM_C,
+            "6 of the 10 seeds with adaptation and 6 of the 10 without fell back below 140",
+            lambda f: [
+                integer(fell_back(ten(f), "cvae_mbpo", TASK)),
+                integer(n_seeds(ten(f), "cvae_mbpo")),
+                integer(fell_back(ten(f), "cvae_no_adapt", TASK)),
+                integer(n_seeds(ten(f), "cvae_no_adapt")),
+                integer(threshold(TASK)),
+            ],
+            source="the 10-seed runs' metrics.csv",
+        ),
+    ]

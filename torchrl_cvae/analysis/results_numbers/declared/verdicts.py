@@ -2,14 +2,15 @@
 
 from __future__ import annotations
 
-from torchrl_cvae.analysis.results_numbers import Files, Table, f2, integer
+from torchrl_cvae.analysis.results_numbers import Files, Table, f2, integer, sig
 from torchrl_cvae.analysis.results_numbers.declared.claim_e import (
     episodes_within,
     fisher_p,
     radius_cm,
 )
-from torchrl_cvae.analysis.results_numbers.declared.common import INDEX, README, ip, n_seeds
+from torchrl_cvae.analysis.results_numbers.declared.common import INDEX, README, n_seeds
 from torchrl_cvae.analysis.results_numbers.declared.efficiency import rollout_range, training_range
+from torchrl_cvae.analysis.results_numbers.declared.ten_seeds import comparisons, ten
 from torchrl_cvae.analysis.results_numbers.markdown import cell_key, page_regions, squash
 
 
@@ -23,7 +24,14 @@ def declared() -> list:
 def _verdicts(f: Files, with_page: bool) -> dict[str, list[object]]:
     (a, n), (b, m) = episodes_within(f, "cvae_mbpo"), episodes_within(f, "mbpo")
     rows = {
-        "(a)": [f"({integer(n_seeds(ip(f), 'ampo'))} seeds)"],
+        "(a)": [
+            " ".join(
+                [
+                    integer(n_seeds(ten(f), "cvae_mbpo")),
+                    *(sig(comparisons(f, "a")[o].p, 2) for o in ("mbpo", "ampo", "ddpg")),
+                ]
+            )
+        ],
         "(b)": [""],
         "(c)": [""],
         "(d)": [""],
@@ -45,7 +53,7 @@ def _verdict_table(page: str, header: str, with_page: bool) -> Table:
         page,
         header,
         rows,
-        "claims (a) and (e) and the efficiency verdict, as on their pages",
+        "claims (a) and (e) and the efficiency verdict, as on their pages (claim (a): its rule at 10 seeds on InvertedPendulum)",
     )
 
 
