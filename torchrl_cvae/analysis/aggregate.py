@@ -24,8 +24,8 @@ Reads every run folder under the given paths (``config.yaml`` for task, algorith
   mean branch length.
 * ``provenance.csv``: per run, how many times it was started or resumed, the commits it ran on
   (``+dirty`` where the code differed), the CPU instruction sets it ran on, and the torch and
-  torchrl versions of its last start,
-  from its ``provenance.jsonl`` ("not recorded" for runs older than that file).
+  torchrl versions of its last start, from its ``provenance.jsonl`` ("not recorded" for runs
+  older than that file).
 * ``curves_<task>.png``, ``.pdf`` and ``.csv``: the paper's panel (mean return against env steps
   with the min-max band over seeds, one line per algorithm, SAC's final return, mean over seeds,
   dashed) beside the IQM over seeds with its 95 % bootstrap interval
