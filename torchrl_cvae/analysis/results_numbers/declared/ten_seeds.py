@@ -121,6 +121,13 @@ def _claim_a_bullet(f: Files) -> list[str]:
     ]
 
 
+def _claim_c_level(f: Files) -> bool:
+    """Neither claim (c)'s test nor its reverse can reject on this task."""
+    return all(
+        _settle(f, "c", "cvae_no_adapt", reverse=r) == "cannot reject" for r in (False, True)
+    )
+
+
 def _claim_a_holds(f: Files) -> bool:
     found = comparisons(f, "a")
     slower = all(_settle(f, "a", o) == "cannot reject" for o in ("mbpo", "ampo", "ddpg"))
@@ -172,10 +179,7 @@ def declared() -> list:
                 steps(comparisons(f, "c")["cvae_no_adapt"].median_other),
             ],
             source="the runs (torchrl-cvae-decide c --interim)",
-            holds=lambda f: (
-                _settle(f, "c", "cvae_no_adapt") == "cannot reject"
-                and _settle(f, "c", "cvae_no_adapt", reverse=True) == "cannot reject"
-            ),
+            holds=_claim_c_level,
         ),
         Quote(
             RECORD,
@@ -223,7 +227,6 @@ def _cannot_reject(claim: str, *others: str):
 def claim_pages() -> list:
     """The claim pages' sentences that rest on these runs: claim (a)'s verdict and its section
     "The rule so far", claim (c)'s section of that name."""
-    a = comparisons
     return [
         Quote(
             CLAIM_A,
@@ -245,8 +248,8 @@ def claim_pages() -> list:
             "at 10 seeds AMPO's median was 3,000 env steps, CVAE-MBPO's 2,750 (below).",
             lambda f: [
                 integer(n_seeds(ten(f), "ampo")),
-                steps(a(f, "a")["ampo"].median_other),
-                steps(a(f, "a")["ampo"].median_method),
+                steps(comparisons(f, "a")["ampo"].median_other),
+                steps(comparisons(f, "a")["ampo"].median_method),
             ],
             source="the 10-seed runs",
         ),
@@ -258,12 +261,12 @@ def claim_pages() -> list:
             lambda f: [
                 integer(FAMILY["a"]),
                 *(_p("a", o)(f) for o in ("mbpo", "ampo", "ddpg")),
-                steps(a(f, "a")["mbpo"].median_method),
+                steps(comparisons(f, "a")["mbpo"].median_method),
                 integer(threshold(TASK)),
-                *(steps(a(f, "a")[o].median_other) for o in ("mbpo", "ampo", "ddpg")),
+                *(steps(comparisons(f, "a")[o].median_other) for o in ("mbpo", "ampo", "ddpg")),
                 integer(threshold(TASK)),
                 integer(_reached(f, "ddpg")),
-                integer(a(f, "a")["ddpg"].n_other),
+                integer(comparisons(f, "a")["ddpg"].n_other),
             ],
             source="the 10-seed runs (torchrl-cvae-decide a --interim)",
             holds=_cannot_reject("a", "mbpo", "ampo", "ddpg"),
@@ -277,7 +280,7 @@ def claim_pages() -> list:
                 integer(FAMILY["a"]),
                 integer(threshold(TASK)),
                 integer(_reached(f, "sac")),
-                integer(a(f, "a")["sac"].n_other),
+                integer(comparisons(f, "a")["sac"].n_other),
             ],
             source="the 10-seed runs (torchrl-cvae-decide a --interim)",
             why="0.05: the rule's family-wise level",
@@ -287,8 +290,8 @@ def claim_pages() -> list:
             CLAIM_A,
             "the reverse tests give p = 0.62 to 1.0.",
             lambda f: [
-                sig(min(c.p_reverse for c in a(f, "a").values()), 2),
-                sig(max(c.p_reverse for c in a(f, "a").values()), 2),
+                sig(min(c.p_reverse for c in comparisons(f, "a").values()), 2),
+                sig(max(c.p_reverse for c in comparisons(f, "a").values()), 2),
             ],
             source="the 10-seed runs (torchrl-cvae-decide a --interim)",
         ),
@@ -298,18 +301,15 @@ def claim_pages() -> list:
             "one-sided test gives p = 0.59, the reverse test 0.44, so neither can reject in the "
             "rule's Holm family of 3",
             lambda f: [
-                steps(a(f, "c")["cvae_no_adapt"].median_method),
-                steps(a(f, "c")["cvae_no_adapt"].median_other),
+                steps(comparisons(f, "c")["cvae_no_adapt"].median_method),
+                steps(comparisons(f, "c")["cvae_no_adapt"].median_other),
                 integer(threshold(TASK)),
                 _p("c", "cvae_no_adapt")(f),
                 _p("c", "cvae_no_adapt", reverse=True)(f),
                 integer(FAMILY["c"]),
             ],
             source="the 10-seed runs (torchrl-cvae-decide c --interim)",
-            holds=lambda f: (
-                _settle(f, "c", "cvae_no_adapt") == "cannot reject"
-                and _settle(f, "c", "cvae_no_adapt", reverse=True) == "cannot reject"
-            ),
+            holds=_claim_c_level,
         ),
         Quote(
             CLAIM_C,
