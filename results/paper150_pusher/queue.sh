@@ -20,7 +20,7 @@ stacked() {  # $1: algorithm, $2: comma-separated seeds
 chain_a() { for algorithm in cvae_mbpo mbpo sac cvae_no_adapt; do stacked $algorithm 0,1,2,3,4; done; }
 # Since 2026-12-24: five model-based seeds in one process would run about 4 hours on one core, longer
 # than a session, and a new machine between sessions keeps no checkpoint; so the model-based
-# algorithms run one seed per process (about 1.5 hours each, Reacher's cost per env step), seed
+# algorithms run one seed per process (64-105 minutes each at Reacher's cost per env step), seed
 # by seed across the algorithms, and SAC keeps its five seeds in one process (under an hour).
 # One chain per core: chain_b here, the other task's chain_b on the other core.
 single() {  # $1: algorithm, then its seeds, one process each

@@ -70,6 +70,7 @@ __all__ = [
     "main",
     "probability_of_improvement",
     "ranked_steps",
+    "speed_comparisons",
     "steps_to_threshold",
     "within_steps",
 ]
@@ -206,9 +207,11 @@ def _corrected(comparisons: list[Comparison]) -> list[Comparison]:
     return comparisons
 
 
-def _speed_comparisons(
+def speed_comparisons(
     runs: pd.DataFrame, others: Sequence[str], tasks: Sequence[str]
 ) -> list[Comparison]:
+    """The one-sided tests of ``cvae_mbpo`` against each of ``others`` on each of ``tasks``,
+    Holm-corrected over them (the rules of claims (a) and (c), and their interim readings)."""
     # Every comparison the rule names must have runs on both sides: a rule applied to fewer
     # comparisons would be another rule (its Holm correction too).
     have = {(t, a) for t, a in runs[["task", "algorithm"]].drop_duplicates().itertuples(False)}
@@ -232,7 +235,7 @@ def claim_a(
     of ``tasks``) and verdict: *supported* if every comparison rejects,
     *contradicted* against the baselines whose reverse test rejects, otherwise *not decided at
     this budget* (with the comparisons that did and did not reject)."""
-    comparisons = _speed_comparisons(runs, CLAIM_A_BASELINES, tasks)
+    comparisons = speed_comparisons(runs, CLAIM_A_BASELINES, tasks)
     faster = [f"{c.other} on {c.task}" for c in comparisons if c.rejects]
     slower = [f"{c.other} on {c.task}" for c in comparisons if c.reverse_rejects]
     if comparisons and len(faster) == len(comparisons):
@@ -255,7 +258,7 @@ def claim_c(
     Swimmer's reverse test rejects, otherwise *not decided at this budget*."""
     if "swimmer" not in tasks:
         raise SystemExit("claim (c) is decided on Swimmer: its tasks must include it")
-    comparisons = _speed_comparisons(runs, ("cvae_no_adapt",), tasks)
+    comparisons = speed_comparisons(runs, ("cvae_no_adapt",), tasks)
     swimmer = [c for c in comparisons if c.task == "swimmer"]
     if swimmer[0].reverse_rejects:
         return comparisons, "contradicted"

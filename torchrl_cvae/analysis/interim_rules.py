@@ -64,7 +64,7 @@ def interim(
     pending = [t for t in _RULE_TASKS[claim] if t not in tasks]
     if not pending:
         raise SystemExit(f"every task of claim ({claim})'s rule is given: apply the rule itself")
-    comparisons = rules._speed_comparisons(runs, _OTHERS[claim], tasks)
+    comparisons = rules.speed_comparisons(runs, _OTHERS[claim], tasks)
     for c in comparisons:  # Holm over a part of the family is no reading of the rule
         c.p_holm = c.p_reverse_holm = float("nan")
     m = FAMILY[claim]

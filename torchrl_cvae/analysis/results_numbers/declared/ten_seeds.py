@@ -13,7 +13,7 @@ import math
 
 import pandas as pd
 
-from torchrl_cvae.analysis.decision_rules import fell_back
+from torchrl_cvae.analysis.decision_rules import ALPHA, fell_back
 from torchrl_cvae.analysis.interim_rules import FAMILY, interim, settles
 from torchrl_cvae.analysis.results_numbers import (
     GIVEN,
@@ -132,7 +132,7 @@ def _claim_a_holds(f: Files) -> bool:
     found = comparisons(f, "a")
     slower = all(_settle(f, "a", o) == "cannot reject" for o in ("mbpo", "ampo", "ddpg"))
     same = found["mbpo"].median_method == found["mbpo"].median_other
-    reverse = all(c.p_reverse > 0.05 for c in found.values())
+    reverse = all(c.p_reverse > ALPHA for c in found.values())
     return slower and same and reverse and _settle(f, "a", "sac") == "rejects"
 
 
