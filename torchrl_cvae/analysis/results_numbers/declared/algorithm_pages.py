@@ -22,9 +22,12 @@ from torchrl_cvae.analysis.results_numbers.declared.common import (
     value_range,
     whole_seconds,
 )
+from torchrl_cvae.analysis.results_numbers.declared.ten_seeds import TEN, ten
 
 ALGORITHMS = "docs/algorithms"
 TASKS = (("InvertedPendulum", ip), ("Reacher", reacher), ("Swimmer", swimmer))
+#: The algorithm pages' row of the ten-seed InvertedPendulum experiment (its algorithms only).
+TEN_SEEDS = "InvertedPendulum, 10 seeds"
 
 
 def _end(runs: pd.DataFrame, algorithm: str) -> int:
@@ -35,13 +38,14 @@ def _end(runs: pd.DataFrame, algorithm: str) -> int:
 def _end_return(runs, algorithm, task) -> str:
     """The final return as the algorithm pages write it (and, on InvertedPendulum, the steps to
     its threshold)."""
-    step = 5000 if task == "InvertedPendulum" else _end(runs, algorithm)
+    pendulum = task.startswith("InvertedPendulum")
+    step = 5000 if pendulum else _end(runs, algorithm)
     values = at(runs, algorithm, step)
     if values.min() == values.max():
         text = f"{f1(values.max())} on every seed"
     else:
         text = f"{f1(values.mean())} ({f1(values.min())} to {f1(values.max())})"
-    if task != "InvertedPendulum":
+    if not pendulum:
         return text
     bar = integer(threshold("inverted_pendulum"))
     firsts = list(first_reaching(runs, algorithm, threshold("inverted_pendulum")).values())
@@ -57,11 +61,12 @@ def _end_return(runs, algorithm, task) -> str:
 def _algorithm_table(algorithm: str) -> Table:
     def rows(f):
         out = {}
-        for task, runs in TASKS:
+        tasks = (*TASKS, (TEN_SEEDS, ten)) if algorithm in TEN else TASKS
+        for task, runs in tasks:
             r = runs(f)
             if algorithm not in set(r.algorithm):
                 continue
-            step = 5000 if task == "InvertedPendulum" else _end(r, algorithm)
+            step = 5000 if task.startswith("InvertedPendulum") else _end(r, algorithm)
             out[task] = [
                 steps(step),
                 _end_return(r, algorithm, task),
