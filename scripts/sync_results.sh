@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Copy the runs of an experiment (a folder of results/) from the worktree they run in (its queue.sh)
-# into this checkout: run folders (runs/ and runs_*/) without their checkpoints, sweep records and
+# into this checkout: run folders (runs/ and runs_*/) without their checkpoints, sweep records,
+# what was read from the checkpoints there (trajectories/: the checkpoints are not committed) and
 # logs, with the worktree's absolute path written as the repository root (".") so that no machine
 # path is committed. A run folder that is here already as another run (its first provenance line
 # differs: the same seed started over) goes to runs_rerun/ instead, so that no run is overwritten.
@@ -27,8 +28,9 @@ target() {  # where a file of the worktree goes here
   esac
   echo "$file"
 }
-written() {  # what the runs wrote: their folders, sweep records and logs
-  for dir in runs runs_* sweeps; do  # runs_*: a control's, or runs kept aside (interrupted)
+written() {  # what the runs wrote: their folders, sweep records, trajectories and logs
+  # runs_*: a control's, or runs kept aside (interrupted); trajectories: read from the checkpoints
+  for dir in runs runs_* sweeps trajectories; do
     if [ -d "$dir" ]; then find "$dir" -type f ! -name '*.pt' ! -name '*.tmp' -print0; fi
   done
   find . -maxdepth 1 -type f -name '*.log' -printf '%P\0'
