@@ -61,6 +61,7 @@ def test_records_append_one_line_per_start(tmp_path):
     assert first["overrides"] is None  # no Hydra app runs here
     assert first["torch_threads"] == torch.get_num_threads() and first["argv"][1:] == sys.argv[1:]
     assert first["cpu_capability"] == torch.backends.cpu.get_cpu_capability()
+    assert first["cpu_bf16"] in (True, False)
 
 
 def test_paths_inside_the_checkout_are_recorded_relative_to_it(monkeypatch):

@@ -232,3 +232,34 @@ def test_weights_updated_inside_one_bf16_region_are_used_by_the_next_forward():
             optim.step()
     assert not torch.equal(outputs[0], outputs[1])  # the second forward saw the updated weights
     assert (outputs[-1] - y).pow(2).mean() < 0.05 * (outputs[0] - y).pow(2).mean()
+
+
+def test_the_bf16_hardware_query_reads_torch_and_fails_loudly_without_it(monkeypatch):
+    from torchrl_cvae.utils import cpu_multiplies_bf16
+
+    monkeypatch.setattr(torch.cpu, "_is_avx512_bf16_supported", lambda: False)
+    monkeypatch.setattr(torch.cpu, "_is_amx_tile_supported", lambda: False)
+    assert cpu_multiplies_bf16() is False
+    monkeypatch.setattr(torch.cpu, "_is_amx_tile_supported", lambda: True)
+    assert cpu_multiplies_bf16() is True  # AMX alone is enough
+    monkeypatch.delattr(torch.cpu, "_is_avx512_bf16_supported")
+    with pytest.raises(RuntimeError, match=r"_is_avx512_bf16_supported.*needs updating"):
+        cpu_multiplies_bf16()
+
+
+@pytest.mark.parametrize("native", [True, False])
+def test_bf16_on_a_cpu_that_emulates_it_warns(monkeypatch, native):
+    import warnings
+
+    from torchrl_cvae.utils import precision, warn_if_emulated
+
+    monkeypatch.setattr(precision, "cpu_multiplies_bf16", lambda: native)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # any warning would fail these three
+        warn_if_emulated("fp32", "cpu")
+        warn_if_emulated("bf16", "meta")  # not a CPU: the query does not apply
+        if native:
+            warn_if_emulated("bf16", "cpu")
+    if not native:
+        with pytest.warns(RuntimeWarning, match=r"without AVX-512 BF16 or AMX.*precision=fp32"):
+            warn_if_emulated("bf16", "cpu")

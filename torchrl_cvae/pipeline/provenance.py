@@ -3,7 +3,8 @@
 Each line records the command line, the Hydra overrides of the job, the git commit of the code
 (and whether the code, :data:`CODE_PATHS`, differed from it; changed results do not count), the
 versions of Python and of the packages that set the numbers, the host, the CPU's instruction set
-as torch uses it (``cpu_capability``: a rerun of a seed on another one is another run) and the
+as torch uses it (``cpu_capability``: a rerun of a seed on another one is another run), whether
+the CPU multiplies bfloat16 in hardware (``cpu_bf16``: what ``precision=bf16`` costs there) and the
 torch threads. A
 run extended or resumed on other code gets a second line, so a results table can name the code
 of every segment of every run.
@@ -81,6 +82,8 @@ def provenance_record(resumed: bool) -> dict[str, Any]:
     """What :func:`append_provenance` writes for the process starting (or resuming) a run now."""
     import torch
 
+    from torchrl_cvae.utils.precision import cpu_multiplies_bf16
+
     here = os.path.dirname(os.path.abspath(__file__))
     commit, dirty = git_commit(here)
     top = _checkout_top(here)
@@ -96,6 +99,7 @@ def provenance_record(resumed: bool) -> dict[str, Any]:
         versions=package_versions(),
         host=socket.gethostname(),
         cpu_capability=torch.backends.cpu.get_cpu_capability(),
+        cpu_bf16=cpu_multiplies_bf16(),
         torch_threads=torch.get_num_threads(),
     )
 

@@ -60,7 +60,7 @@ from torchrl_cvae.pipeline.rng_stream import RNGStream
 from torchrl_cvae.pipeline.run_dir import LanesFailed, RunError, check_run_dir, write_start
 from torchrl_cvae.pipeline.run_guard import RunGuard
 from torchrl_cvae.record import MetricsCSV
-from torchrl_cvae.utils import autocast, get_rng_state
+from torchrl_cvae.utils import autocast, get_rng_state, warn_if_emulated
 
 # tensordict 0.14 reads a deprecated dynamo flag whenever torch.compile traces a module: noise only.
 warnings.filterwarnings("ignore", message=".*inline_inbuilt_nn_modules is deprecated")
@@ -152,6 +152,7 @@ def run_loop(lanes: Sequence[Lane]) -> None:
     auto = "cuda" if torch.cuda.is_available() else "cpu"
     device = torch.device(auto if cfg.device == "auto" else cfg.device)
     cadence = Cadence(cfg)
+    warn_if_emulated(cfg.precision, device)
     precision = lambda: autocast(cfg.precision, device)  # noqa: E731  (fp32: nothing)
     batch_size = cfg.policy.batch_size
 

@@ -11,7 +11,13 @@ from torchrl_cvae.utils.checkpoint import (
     set_rng_state,
 )
 from torchrl_cvae.utils.exits import exit_within
-from torchrl_cvae.utils.precision import PRECISIONS, autocast, float32_outputs
+from torchrl_cvae.utils.precision import (
+    PRECISIONS,
+    autocast,
+    cpu_multiplies_bf16,
+    float32_outputs,
+    warn_if_emulated,
+)
 
 __all__ = [
     "PRECISIONS",
@@ -19,10 +25,12 @@ __all__ = [
     "CorruptCheckpointError",
     "NonFiniteStateError",
     "autocast",
+    "cpu_multiplies_bf16",
     "exit_within",
     "float32_outputs",
     "get_rng_state",
     "load_checkpoint",
     "save_checkpoint",
     "set_rng_state",
+    "warn_if_emulated",
 ]

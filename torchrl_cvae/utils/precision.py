@@ -14,6 +14,7 @@ matmul, so a checkpoint holds float32 weights.
 from __future__ import annotations
 
 import contextlib
+import warnings
 
 import torch
 from torch import nn
@@ -41,6 +42,46 @@ def autocast(precision: str, device: torch.device | str) -> contextlib.AbstractC
     # phase's region spans many optimiser steps (a model-training round, G updates per env
     # step), whose forward passes would then all use the weights of the first step.
     return torch.autocast(torch.device(device).type, dtype=torch.bfloat16, cache_enabled=False)
+
+
+def cpu_multiplies_bf16() -> bool:
+    """Whether this CPU multiplies bfloat16 in hardware: AVX-512 BF16 or AMX.
+
+    Without either, CPU autocast emulates the bfloat16 matmuls, and ``precision="bf16"`` runs
+    several times slower than float32 instead of faster.
+
+    Example:
+        >>> isinstance(cpu_multiplies_bf16(), bool)
+        True
+    """
+    # torch has no public query for these CPU features; these two private checks are the ones
+    # its own CPU kernels dispatch on. Fail loudly if a torch release renames them.
+    try:
+        avx512_bf16 = torch.cpu._is_avx512_bf16_supported
+        amx = torch.cpu._is_amx_tile_supported
+    except AttributeError as err:
+        raise RuntimeError(
+            f"torch {torch.__version__} has no torch.cpu._is_avx512_bf16_supported or "
+            "torch.cpu._is_amx_tile_supported, which cpu_multiplies_bf16 reads; "
+            "torchrl_cvae/utils/precision.py needs updating for this torch."
+        ) from err
+    return bool(avx512_bf16() or amx())
+
+
+def warn_if_emulated(precision: str, device: torch.device | str) -> None:
+    """A ``RuntimeWarning`` when ``precision="bf16"`` would run on a CPU that emulates it.
+
+    Example:
+        >>> warn_if_emulated("fp32", "cpu")  # float32: nothing to say
+    """
+    if precision == "bf16" and torch.device(device).type == "cpu" and not cpu_multiplies_bf16():
+        warnings.warn(
+            "precision=bf16 on a CPU without AVX-512 BF16 or AMX: torch emulates the bfloat16 "
+            "matmuls there, and a SAC update ran about 7.5x slower than in float32 on such a "
+            "CPU (docs/benchmarks.md). Use precision=fp32 on this machine.",
+            RuntimeWarning,
+            stacklevel=2,
+        )
 
 
 def _to_float32(module: nn.Module, inputs: tuple, output: torch.Tensor) -> torch.Tensor:
