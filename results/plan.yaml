@@ -2,9 +2,25 @@
 # results/BUDGET.md is generated from this plan and the run folders:
 #   python -m torchrl_cvae.analysis.run_budget            (--check: exit 1 if it is out of date)
 # Each entry: an experiment folder of results/, a task, algorithms, seeds, the env steps of each
-# run (the random phase included), and optionally a gate and the run folder pattern under the
-# experiment (default runs/{algorithm}/seed{seed}; with variants, one run per variant, {variant}
-# in the pattern).
+# run (the random phase included), and optionally a gate, a precision (fp32 unless it says bf16)
+# and the run folder pattern under the experiment (default runs/{algorithm}/seed{seed}; with
+# variants, one run per variant, {variant} in the pattern).
+- experiment: paper150_bf16
+  why: learning unchanged in bf16? (the rule is on its page)
+  task: inverted_pendulum
+  algorithms: [cvae_mbpo, mbpo]
+  precision: bf16
+  runs: runs/inverted_pendulum/{algorithm}/seed{seed}
+  seeds: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9]
+  env_steps: 5000
+- experiment: paper150_bf16
+  why: learning unchanged in bf16? (the rule is on its page)
+  task: hopper
+  algorithms: [sac]
+  precision: bf16
+  runs: runs/hopper/{algorithm}/seed{seed}
+  seeds: [0, 1, 2, 3, 4]
+  env_steps: 30000
 - experiment: paper150_hopper
   why: claim (b)
   task: hopper

@@ -5,11 +5,11 @@
 
 ``results/plan.yaml`` lists the runs still to make, in the order the cores take them: per entry an
 experiment folder, a task, algorithms, seeds, the env steps of each run, and optionally a gate,
-variants and the run folders' pattern. For each entry the page says how many of its runs have
+a precision (``fp32``, the default, or ``bf16``), variants and the run folders' pattern. For each entry the page says how many of its runs have
 finished, how many are under way (and how far) and how many have not started, by each run
 folder's ``status.json`` and the last row of its ``metrics.csv``; and what is left of it in
 core-hours, from the cost per env step measured on the committed runs of the same task and
-algorithm (gated runs apart) anywhere under ``results/``, the runs kept aside included
+algorithm (gated runs apart, bf16 runs apart) anywhere under ``results/``, the runs kept aside included
 (``runs_interrupted/``, ``runs_rerun/``, a control's ``runs_single/``): a run stopped by a shutdown
 measured its cost as well as a finished one:
 
@@ -95,9 +95,12 @@ class Row:
     hours_left: float | None = None
 
 
-def cost_key(task: str, algorithm: str, gate: str | None) -> str:
-    """``hopper/cvae_mbpo``, or ``hopper/cvae_mbpo+macura`` for gated runs."""
-    return f"{task}/{algorithm}" + (f"+{gate}" if gate else "")
+def cost_key(task: str, algorithm: str, gate: str | None, precision: str = "fp32") -> str:
+    """``hopper/cvae_mbpo``; ``hopper/cvae_mbpo+macura`` for gated runs, ``hopper/sac@bf16`` for
+    runs in bf16 (which cost another amount per env step)."""
+    return f"{task}/{algorithm}" + (f"+{gate}" if gate else "") + (
+        f"@{precision}" if precision != "fp32" else ""
+    )
 
 
 def read_rows(metrics: Path) -> list[dict[str, str]]:
@@ -129,7 +132,8 @@ def measured_costs(results: Path) -> dict[str, Cost]:
             continue
         cfg = OmegaConf.load(config)
         gate = OmegaConf.select(cfg, "gate.name")
-        key = cost_key(cfg.task.name, cfg.algorithm.name, gate)
+        precision = OmegaConf.select(cfg, "precision", default="fp32")
+        key = cost_key(cfg.task.name, cfg.algorithm.name, gate, precision)
         rows = read_rows(metrics)
         if rows:
             per_key.setdefault(key, []).append(run_cost(rows, int(cfg.task.init_random_frames)))
@@ -165,16 +169,20 @@ def plan_rows(plan: list, results: Path, costs: dict[str, Cost], conf: Path) -> 
     for entry in plan:
         pattern = entry.get("runs", "runs/{algorithm}/seed{seed}")
         random_frames = random_frames_of(entry["task"], conf)
+        precision = entry.get("precision", "fp32")
+        suffix = f"@{precision}" if precision != "fp32" else ""
         for algorithm in entry["algorithms"]:
             for variant in entry.get("variants") or [None]:
                 row = Row(
                     experiment=entry["experiment"],
                     why=entry["why"],
                     task=entry["task"],
-                    algorithm=algorithm + (f":{variant}" if variant else ""),
+                    algorithm=algorithm + (f":{variant}" if variant else "") + suffix,
                     seeds=len(entry["seeds"]),
                     env_steps=int(entry["env_steps"]),
-                    cost=costs.get(cost_key(entry["task"], algorithm, entry.get("gate"))),
+                    cost=costs.get(
+                        cost_key(entry["task"], algorithm, entry.get("gate"), precision)
+                    ),
                 )
                 seconds = 0.0
                 for seed in entry["seeds"]:
