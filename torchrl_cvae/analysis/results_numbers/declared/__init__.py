@@ -10,7 +10,8 @@ One module a page or section: ``claim_a``, ``claim_c``, ``claim_d``, ``claim_e``
 ``verdicts`` (the verdict tables of the results index and the README), ``calibration``, ``gating``
 and ``efficiency`` (``docs/beyond-the-paper.md`` and ``docs/results/efficiency.md``),
 ``algorithm_pages`` (``docs/algorithms/``), ``records`` (the run tables of ``results/*/README.md``),
-``planning``, ``benchmarks``, ``bf16_speed`` (bf16 on a CPU that multiplies it), ``stacked_seeds`` (the learning-unchanged check of stacked seeds)
+``planning``, ``benchmarks``, ``bf16_speed`` (bf16 on a CPU that multiplies it), ``bf16_learning`` (the learning-unchanged
+check of bf16), ``stacked_seeds`` (the learning-unchanged check of stacked seeds)
 and ``ten_seeds`` (InvertedPendulum at ten seeds); ``common`` holds the queries of the runs they
 share. Each has a ``declared()``; :data:`DECLARED` lists them in that order.
 """
@@ -21,6 +22,7 @@ from torchrl_cvae.analysis.results_numbers import Scope
 from torchrl_cvae.analysis.results_numbers.declared import (
     algorithm_pages,
     benchmarks,
+    bf16_learning,
     bf16_speed,
     calibration,
     claim_a,
@@ -65,6 +67,7 @@ DECLARED: list = [
     *planning.declared(),
     *benchmarks.declared(),
     *bf16_speed.declared(),
+    *bf16_learning.declared(),
     *stacked_seeds.declared(),
     *ten_seeds.declared(),
     *ten_seeds.claim_pages(),
@@ -86,6 +89,7 @@ SCOPES: list[Scope] = [
     *planning.scopes(),
     *benchmarks.scopes(),
     *bf16_speed.scopes(),
+    *bf16_learning.scopes(),
     *stacked_seeds.scopes(),
     *ten_seeds.scopes(),
 ]

@@ -1,0 +1,159 @@
+"""The learning-unchanged check of bf16 (``results/paper150_bf16``).
+
+Its record compares runs in bf16 with committed float32 runs of the same task and algorithm by a
+rule stated before the runs (:mod:`torchrl_cvae.analysis.same_learning`). The numbers are
+recomputed here from both sets of runs: the steps to the threshold and the test by scipy
+directly, the IQM's interval from the aggregate's ``iqm.csv``.
+"""
+
+from __future__ import annotations
+
+import pandas as pd
+from scipy import stats
+
+from torchrl_cvae.analysis.results_numbers import GIVEN, Files, Quote, Scope, f1, f2, steps
+from torchrl_cvae.analysis.results_numbers.declared.common import (
+    at,
+    first_reaching,
+    intervals_overlap,
+    iqm,
+    threshold,
+)
+
+__all__ = ["declared", "scopes"]
+
+EXP = "results/paper150_bf16"
+RECORD = f"{EXP}/README.md"
+FP32 = {"inverted_pendulum": "results/paper150_inverted_pendulum_10seeds/runs"}
+
+
+def _runs(f: Files, task: str, algorithm: str) -> pd.DataFrame:
+    """Both sides, labelled as the aggregate labels them: ``<algorithm>:bf16`` and ``:fp32``."""
+
+    def load():
+        bf16 = f.runs(f"{EXP}/runs/{task}/{algorithm}")
+        fp32 = f.runs(f"{FP32[task]}/{algorithm}")
+        return pd.concat(
+            [bf16.assign(algorithm=f"{algorithm}:bf16"), fp32.assign(algorithm=f"{algorithm}:fp32")],
+            ignore_index=True,
+        )
+
+    return f.cached(("bf16_vs_fp32", task, algorithm), load)
+
+
+def _firsts(f: Files, task: str, algorithm: str, side: str) -> list[float]:
+    """Each seed's env steps to the threshold (every seed here reaches it; see ``reached``)."""
+    runs = _runs(f, task, algorithm)
+    return sorted(first_reaching(runs, f"{algorithm}:{side}", threshold(task)).values())
+
+
+def _ranges(f: Files, task: str, algorithm: str) -> list[str]:
+    out = []
+    for side in ("bf16", "fp32"):
+        firsts = _firsts(f, task, algorithm, side)
+        out += [steps(firsts[0]), steps(firsts[-1]), steps(pd.Series(firsts).median())]
+    return out
+
+
+def _all_reached(f: Files, task: str, algorithm: str) -> bool:
+    runs = _runs(f, task, algorithm)
+    return all(
+        len(_firsts(f, task, algorithm, side))
+        == runs[runs.algorithm == f"{algorithm}:{side}"].seed.nunique()
+        for side in ("bf16", "fp32")
+    )
+
+
+def _p(f: Files, task: str, algorithm: str) -> float:
+    bf16, fp32 = (_firsts(f, task, algorithm, side) for side in ("bf16", "fp32"))
+    return float(stats.mannwhitneyu(bf16, fp32, alternative="two-sided").pvalue)
+
+
+def _mean_from(f: Files, task: str, algorithm: str, side: str, first: int = 500) -> str:
+    runs = _runs(f, task, algorithm)
+    rows = runs[(runs.algorithm == f"{algorithm}:{side}") & (runs.env_steps >= first)]
+    return f1(rows.groupby("env_steps")["return"].mean().mean())
+
+
+def _iqms(f: Files, task: str, algorithm: str, fraction: float) -> list[tuple]:
+    aggregate = f"{EXP}/aggregate_{task}_{algorithm}"
+    return [
+        iqm(f, _runs(f, task, algorithm), aggregate, f"{algorithm}:{side}", fraction)
+        for side in ("bf16", "fp32")
+    ]
+
+
+def _iqm_parts(f: Files, task: str, algorithm: str) -> list[object]:
+    parts: list[object] = []
+    for fraction in (0.5, 1.0):
+        parts.append(GIVEN)  # the step: half the budget, the budget
+        for triple in _iqms(f, task, algorithm, fraction):
+            parts += [f2(x) for x in triple]
+    return parts
+
+
+def _wall(f: Files, task: str, algorithm: str, side: str) -> list[str]:
+    runs = _runs(f, task, algorithm)
+    last = runs[runs.algorithm == f"{algorithm}:{side}"].groupby("seed")["wall_time"].max()
+    return [f"{last.min():,.0f}", f"{last.max():,.0f}"]
+
+
+def _pendulum(algorithm: str) -> list:
+    task = "inverted_pendulum"
+    return [
+        Quote(
+            RECORD,
+            "**Steps to 140 are alike on both sides.** In bf16 the seeds reach 140 at 1,750 to "
+            "3,750 env steps (median 3,000); in float32 at 2,250 to 4,250 (median 2,750).",
+            lambda f: [GIVEN, GIVEN, *_ranges(f, task, algorithm)],
+            why="140: the threshold",
+            holds=lambda f: _all_reached(f, task, algorithm),
+        ),
+        Quote(
+            RECORD,
+            "**The test does not reject: p = 1.00.**",
+            lambda f: [f2(_p(f, task, algorithm))],
+            holds=lambda f: _p(f, task, algorithm) > 0.05,
+        ),
+        Quote(
+            RECORD,
+            "The mean return over the evaluations from 500 to 5,000 env steps is 105.6 in bf16 "
+            "and 103.5\n    in float32.",
+            lambda f: [
+                GIVEN, GIVEN, *(_mean_from(f, task, algorithm, s) for s in ("bf16", "fp32"))
+            ],
+            why="500 and 5,000: the evaluations the rule names",
+        ),
+        Quote(
+            RECORD,
+            "At 2,500 env steps the IQM is 0.48 (0.23 to 0.82) in bf16 and\n    0.71 (0.38 to "
+            "0.97) in float32; at 5,000 it is 1.00 (1.00 to 1.00) and 1.00 (0.67 to 1.00).",
+            lambda f: _iqm_parts(f, task, algorithm),
+            why="2,500 and 5,000: half the budget and the budget",
+            holds=lambda f: all(intervals_overlap(*_iqms(f, task, algorithm, x)) for x in (0.5, 1)),
+        ),
+        Quote(
+            RECORD,
+            "At 5,000 env steps every bf16 seed is at 150, and two float32 seeds have fallen back "
+            "below\n    140.",
+            lambda f: [GIVEN, GIVEN, GIVEN],
+            why="5,000: the budget; 150: the episode's most; 140: the threshold",
+            holds=lambda f: (at(_runs(f, task, algorithm), f"{algorithm}:bf16", 5000) == 150).all()
+            and int((at(_runs(f, task, algorithm), f"{algorithm}:fp32", 5000) < 140).sum()) == 2,
+        ),
+        Quote(
+            RECORD,
+            "The bf16 seeds' wall times, five seeds a process on a core of its own, are 1,370 to "
+            "1,394 s.\n    The float32 seeds' are 4,274 to 5,478 s,",
+            lambda f: [*_wall(f, task, algorithm, "bf16"), *_wall(f, task, algorithm, "fp32")],
+        ),
+    ]
+
+
+def declared() -> list:
+    return _pendulum("cvae_mbpo")
+
+
+def scopes() -> list[Scope]:
+    # The rule is stated before the runs: its numbers are settings, not results.
+    return [Scope(RECORD, sections=("Result",), kinds=("bullets",))]
