@@ -123,7 +123,8 @@ def same_learning(
         raise SystemExit(f"the two sides differ: {key} against {_one_run_set(against, 'against')}")
     x = per_seed(runs, steps_to, mean_return_from)
     y = per_seed(against, steps_to, mean_return_from)
-    p = float(stats.mannwhitneyu(list(x.values()), list(y.values()), alternative="two-sided").pvalue)
+    test = stats.mannwhitneyu(list(x.values()), list(y.values()), alternative="two-sided")
+    p = float(test.pvalue)
     metric = f"steps to {steps_to:g}" if steps_to is not None else (
         f"mean return from {mean_return_from}"
     )

@@ -24,7 +24,12 @@ __all__ = ["declared", "scopes"]
 
 EXP = "results/paper150_bf16"
 RECORD = f"{EXP}/README.md"
-FP32 = {"inverted_pendulum": "results/paper150_inverted_pendulum_10seeds/runs"}
+FP32 = {
+    "inverted_pendulum": "results/paper150_inverted_pendulum_10seeds/runs",
+    "hopper": "results/paper150_hopper/runs",
+}
+#: Hopper's metric: the mean evaluation return from this env step on (after the random phase).
+HOPPER_FROM = 5250
 
 
 def _runs(f: Files, task: str, algorithm: str) -> pd.DataFrame:
@@ -33,10 +38,9 @@ def _runs(f: Files, task: str, algorithm: str) -> pd.DataFrame:
     def load():
         bf16 = f.runs(f"{EXP}/runs/{task}/{algorithm}")
         fp32 = f.runs(f"{FP32[task]}/{algorithm}")
-        return pd.concat(
-            [bf16.assign(algorithm=f"{algorithm}:bf16"), fp32.assign(algorithm=f"{algorithm}:fp32")],
-            ignore_index=True,
-        )
+        sides = [bf16.assign(algorithm=f"{algorithm}:bf16")]
+        sides.append(fp32.assign(algorithm=f"{algorithm}:fp32"))
+        return pd.concat(sides, ignore_index=True)
 
     return f.cached(("bf16_vs_fp32", task, algorithm), load)
 
@@ -150,8 +154,89 @@ def _pendulum(algorithm: str) -> list:
     ]
 
 
+def _hopper_means(f: Files, side: str) -> list[float]:
+    """Each seed's mean evaluation return from :data:`HOPPER_FROM` on, sorted."""
+    runs = _runs(f, "hopper", "sac")
+    rows = runs[(runs.algorithm == f"sac:{side}") & (runs.env_steps >= HOPPER_FROM)]
+    return sorted(rows.groupby("seed")["return"].mean())
+
+
+def _hopper_ranges(f: Files) -> list[str]:
+    out = []
+    for side in ("bf16", "fp32"):
+        means = _hopper_means(f, side)
+        out += [f1(means[0]), f1(means[-1]), f1(pd.Series(means).median())]
+    return out
+
+
+def _hopper_p(f: Files) -> float:
+    bf16, fp32 = (_hopper_means(f, side) for side in ("bf16", "fp32"))
+    return float(stats.mannwhitneyu(bf16, fp32, alternative="two-sided").pvalue)
+
+
+def _hopper_final(f: Files) -> list[str]:
+    out = []
+    for side in ("bf16", "fp32"):
+        final = at(_runs(f, "hopper", "sac"), f"sac:{side}", 30000)
+        out += [f1(final.min()), f1(final.max()), f1(final.mean())]
+    return out
+
+
+def _hopper_iqm_parts(f: Files) -> list[object]:
+    """As the Hopper bullet orders them: each side's IQM at half the budget, the step, then at the
+    budget, the step."""
+    parts: list[object] = []
+    for fraction in (0.5, 1.0):
+        for triple in _iqms(f, "hopper", "sac", fraction):
+            parts += [f2(x) for x in triple]
+        parts.append(GIVEN)
+    return parts
+
+
+def _hopper() -> list:
+    return [
+        Quote(
+            RECORD,
+            "Over the evaluations from 5,250 to 30,000\n  env steps, the bf16 seeds' means are "
+            "230.6 to 304.8 (median 258.5), and the float32 seeds' are\n  229.8 to 270.8 "
+            "(median 239.2).",
+            lambda f: [GIVEN, GIVEN, *_hopper_ranges(f)],
+            why="5,250 and 30,000: the evaluations the rule names",
+        ),
+        Quote(
+            RECORD,
+            "**The test does not reject here either: p = 0.22.**",
+            lambda f: [f2(_hopper_p(f))],
+            holds=lambda f: _hopper_p(f) > 0.05,
+        ),
+        Quote(
+            RECORD,
+            "At 30,000 env steps the bf16 seeds return 222.8 to 322.8 (mean 283.0), and the "
+            "float32\n    seeds 183.7 to 310.4 (mean 271.3).",
+            lambda f: [GIVEN, *_hopper_final(f)],
+            why="30,000: the budget",
+        ),
+        Quote(
+            RECORD,
+            "The IQM intervals overlap here too: 0.70 (0.25 to 0.93) in bf16 against 0.33 (0.03 "
+            "to 0.64) in float32 at 15,000 env steps, and 0.76 (0.36 to 0.96) against 0.75 (0.22 "
+            "to 0.89) at 30,000.",
+            lambda f: _hopper_iqm_parts(f),
+            why="15,000 and 30,000: half the budget and the budget",
+            holds=lambda f: all(intervals_overlap(*_iqms(f, "hopper", "sac", x)) for x in (0.5, 1)),
+        ),
+        Quote(
+            RECORD,
+            "The five bf16 seeds ran in one process, on a core of its own, in 1,092 to 1,095 s. "
+            "The float32\n    seeds ran one a process, on other code and another machine, in 614 "
+            "to 6,987 s each,",
+            lambda f: [*_wall(f, "hopper", "sac", "bf16"), *_wall(f, "hopper", "sac", "fp32")],
+        ),
+    ]
+
+
 def declared() -> list:
-    return _pendulum("cvae_mbpo")
+    return [*_pendulum("cvae_mbpo"), *_hopper()]
 
 
 def scopes() -> list[Scope]:
