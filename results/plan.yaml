@@ -21,10 +21,17 @@
   runs: runs/hopper/{algorithm}/seed{seed}
   seeds: [0, 1, 2, 3, 4]
   env_steps: 30000
-- experiment: paper150_hopper
-  why: claim (b)
+- experiment: paper150_hopper_bf16
+  why: claim (b), in bf16
   task: hopper
-  algorithms: [sac, cvae_mbpo, mbpo]
+  algorithms: [cvae_mbpo, mbpo]
+  precision: bf16
+  seeds: [0, 1, 2, 3, 4]
+  env_steps: 30000
+- experiment: paper150_hopper
+  why: claim (b), float32 (its model-based runs moved to paper150_hopper_bf16)
+  task: hopper
+  algorithms: [sac]
   seeds: [0, 1, 2, 3, 4]
   env_steps: 30000
 - experiment: paper150_inverted_pendulum_10seeds

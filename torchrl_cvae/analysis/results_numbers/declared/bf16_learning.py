@@ -235,8 +235,62 @@ def _hopper() -> list:
     ]
 
 
+def _pendulum_mbpo() -> list:
+    task, algorithm = "inverted_pendulum", "mbpo"
+
+    def iqm_half(f: Files) -> list[object]:
+        return [GIVEN, *(f2(x) for t in _iqms(f, task, algorithm, 0.5) for x in t)]
+
+    def tied_at_budget(f: Files) -> bool:
+        runs = _runs(f, task, algorithm)
+        return all((at(runs, f"{algorithm}:{s}", 5000) == 150).all() for s in ("bf16", "fp32"))
+
+    ranges = lambda f: _ranges(f, task, algorithm)  # noqa: E731
+    return [
+        Quote(
+            RECORD,
+            "**`mbpo`'s steps to 140 are alike too**: 2,000 to 3,500 env steps in bf16 (median "
+            "2,875),\n  2,250 to 3,250 in float32 (median 2,750).",
+            lambda f: [GIVEN, *ranges(f)],
+            why="140: the threshold",
+            holds=lambda f: _all_reached(f, task, algorithm),
+        ),
+        Quote(
+            RECORD,
+            "**`mbpo`'s test does not reject: p = 0.82.**",
+            lambda f: [f2(_p(f, task, algorithm))],
+            holds=lambda f: _p(f, task, algorithm) > 0.05,
+        ),
+        Quote(
+            RECORD,
+            "Over the evaluations from 500 to 5,000 env steps, `mbpo`'s mean return is 110.3 in "
+            "bf16 and\n    108.6 in float32.",
+            lambda f: [
+                GIVEN, GIVEN, *(_mean_from(f, task, algorithm, s) for s in ("bf16", "fp32"))
+            ],
+            why="500 and 5,000: the evaluations the rule names",
+        ),
+        Quote(
+            RECORD,
+            "Its IQM at 2,500 env steps is 0.59 (0.37 to 0.81) in bf16 against 0.65 (0.41 to "
+            "0.92) in\n    float32: the intervals overlap. At 5,000 every seed of both sides is "
+            "at 150, a tie,",
+            lambda f: [*iqm_half(f), GIVEN, GIVEN],
+            why="2,500: half the budget; 5,000: the budget; 150: the episode's most",
+            holds=lambda f: intervals_overlap(*_iqms(f, task, algorithm, 0.5))
+            and tied_at_budget(f),
+        ),
+        Quote(
+            RECORD,
+            "`mbpo`'s bf16 seeds ran in 1,335 to 1,393 s each, five seeds a process on a core of "
+            "its own;\n    its float32 seeds in 4,303 to 5,223 s,",
+            lambda f: [*_wall(f, task, algorithm, "bf16"), *_wall(f, task, algorithm, "fp32")],
+        ),
+    ]
+
+
 def declared() -> list:
-    return [*_pendulum("cvae_mbpo"), *_hopper()]
+    return [*_pendulum("cvae_mbpo"), *_pendulum_mbpo(), *_hopper()]
 
 
 def scopes() -> list[Scope]:
