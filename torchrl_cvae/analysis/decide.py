@@ -1,6 +1,7 @@
-"""The command line of the decision rules: ``torchrl-cvae-decide a|c|e PATHS... [--out DIR]``.
+"""The command line of the decision rules: ``torchrl-cvae-decide a|b|c|e PATHS... [--out DIR]``.
 
-:mod:`torchrl_cvae.analysis.decision_rules` has the rules, and says what they compute;
+:mod:`torchrl_cvae.analysis.decision_rules` has the rules of claims (a), (c) and (e), and says
+what they compute; :mod:`torchrl_cvae.analysis.claim_b` has claim (b)'s;
 ``--interim`` reads a part of a rule's tasks through :mod:`torchrl_cvae.analysis.interim_rules`.
 """
 
@@ -14,6 +15,7 @@ from dataclasses import asdict
 
 import pandas as pd
 
+from torchrl_cvae.analysis import claim_b as rule_b
 from torchrl_cvae.analysis.aggregate import load_runs
 from torchrl_cvae.analysis.decision_rules import (
     ALPHA,
@@ -40,8 +42,10 @@ def main(argv: list[str] | None = None) -> None:
         description="The decision rules of the 10-seed runs, applied to the runs' files as the "
         "claim pages state them."
     )
-    parser.add_argument("claim", choices=("a", "c", "e"))
-    parser.add_argument("paths", nargs="+", help="run folders (a, c) or trajectory JSON files (e)")
+    parser.add_argument("claim", choices=("a", "b", "c", "e"))
+    parser.add_argument(
+        "paths", nargs="+", help="run folders (a, b, c) or trajectory JSON files (e)"
+    )
     parser.add_argument("--out", default=None, help="folder for claim_<x>.md and .json")
     parser.add_argument(
         "--tasks", nargs="+", default=None, help="(a, c) other tasks than the rule's: another rule"
@@ -54,6 +58,8 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     if args.interim:
         return _interim_main(args, argv)
+    if args.claim == "b":
+        return _claim_b_main(args, argv)
     if args.claim == "e":
         reports = []
         for path in args.paths:
@@ -90,6 +96,20 @@ def _beside(runs: pd.DataFrame, claim: str, tasks: Sequence[str]) -> dict:
     return beside
 
 
+def _claim_b_main(args: argparse.Namespace, argv: list[str] | None) -> None:
+    comparisons, verdict, values = rule_b.claim_b(load_runs(args.paths))
+    text = rule_b.markdown(comparisons, verdict)
+    print(text, end="")
+    if args.out:
+        record = {
+            "verdict": verdict,
+            "end_evaluations": rule_b.END_EVALUATIONS,
+            "comparisons": [asdict(c) for c in comparisons],
+            "end_returns": values,
+        }
+        _write(args.out, "claim_b", argv, text, record)
+
+
 def _write(out: str, stem: str, argv: list[str] | None, text: str, record: dict) -> None:
     os.makedirs(out, exist_ok=True)
     path = os.path.join(out, stem)
@@ -100,7 +120,7 @@ def _write(out: str, stem: str, argv: list[str] | None, text: str, record: dict)
 
 
 def _interim_main(args: argparse.Namespace, argv: list[str] | None) -> None:
-    if args.claim == "e" or not args.tasks:
+    if args.claim in ("b", "e") or not args.tasks:
         raise SystemExit("--interim reads claims a and c on the tasks given with --tasks")
     runs = load_runs(args.paths)
     comparisons, notes = interim(runs, args.claim, args.tasks)
