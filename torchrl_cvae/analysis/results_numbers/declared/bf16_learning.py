@@ -102,31 +102,45 @@ def _wall(f: Files, task: str, algorithm: str, side: str) -> list[str]:
     return [f"{last.min():,.0f}", f"{last.max():,.0f}"]
 
 
-def _pendulum(algorithm: str) -> list:
+def _steps_test_mean(algorithm: str, steps_text: str, test_text: str, mean_text: str) -> list:
+    """The three quotes every InvertedPendulum result has: the steps to the threshold on both
+    sides (each "140" in ``steps_text`` given), the test, and the mean return from 500 on."""
     task = "inverted_pendulum"
     return [
         Quote(
             RECORD,
-            "**Steps to 140 are alike on both sides.** In bf16 the seeds reach 140 at 1,750 to "
-            "3,750 env steps (median 3,000); in float32 at 2,250 to 4,250 (median 2,750).",
-            lambda f: [GIVEN, GIVEN, *_ranges(f, task, algorithm)],
+            steps_text,
+            lambda f: [*[GIVEN] * steps_text.count("140"), *_ranges(f, task, algorithm)],
             why="140: the threshold",
             holds=lambda f: _all_reached(f, task, algorithm),
         ),
         Quote(
             RECORD,
-            "**The test does not reject: p = 1.00.**",
+            test_text,
             lambda f: [f2(_p(f, task, algorithm))],
             holds=lambda f: _p(f, task, algorithm) > 0.05,
         ),
         Quote(
             RECORD,
-            "The mean return over the evaluations from 500 to 5,000 env steps is 105.6 in bf16 "
-            "and 103.5\n    in float32.",
+            mean_text,
             lambda f: [
                 GIVEN, GIVEN, *(_mean_from(f, task, algorithm, s) for s in ("bf16", "fp32"))
             ],
             why="500 and 5,000: the evaluations the rule names",
+        ),
+    ]
+
+
+def _pendulum(algorithm: str) -> list:
+    task = "inverted_pendulum"
+    return [
+        *_steps_test_mean(
+            algorithm,
+            "**Steps to 140 are alike on both sides.** In bf16 the seeds reach 140 at 1,750 to "
+            "3,750 env steps (median 3,000); in float32 at 2,250 to 4,250 (median 2,750).",
+            "**The test does not reject: p = 1.00.**",
+            "The mean return over the evaluations from 500 to 5,000 env steps is 105.6 in bf16 "
+            "and 103.5\n    in float32.",
         ),
         Quote(
             RECORD,
@@ -245,30 +259,14 @@ def _pendulum_mbpo() -> list:
         runs = _runs(f, task, algorithm)
         return all((at(runs, f"{algorithm}:{s}", 5000) == 150).all() for s in ("bf16", "fp32"))
 
-    ranges = lambda f: _ranges(f, task, algorithm)  # noqa: E731
     return [
-        Quote(
-            RECORD,
+        *_steps_test_mean(
+            algorithm,
             "**`mbpo`'s steps to 140 are alike too**: 2,000 to 3,500 env steps in bf16 (median "
             "2,875),\n  2,250 to 3,250 in float32 (median 2,750).",
-            lambda f: [GIVEN, *ranges(f)],
-            why="140: the threshold",
-            holds=lambda f: _all_reached(f, task, algorithm),
-        ),
-        Quote(
-            RECORD,
             "**`mbpo`'s test does not reject: p = 0.82.**",
-            lambda f: [f2(_p(f, task, algorithm))],
-            holds=lambda f: _p(f, task, algorithm) > 0.05,
-        ),
-        Quote(
-            RECORD,
             "Over the evaluations from 500 to 5,000 env steps, `mbpo`'s mean return is 110.3 in "
             "bf16 and\n    108.6 in float32.",
-            lambda f: [
-                GIVEN, GIVEN, *(_mean_from(f, task, algorithm, s) for s in ("bf16", "fp32"))
-            ],
-            why="500 and 5,000: the evaluations the rule names",
         ),
         Quote(
             RECORD,
