@@ -245,6 +245,11 @@ def test_the_bf16_hardware_query_reads_torch_and_fails_loudly_without_it(monkeyp
     monkeypatch.delattr(torch.cpu, "_is_avx512_bf16_supported")
     with pytest.raises(RuntimeError, match=r"_is_avx512_bf16_supported.*needs updating"):
         cpu_multiplies_bf16()
+    # a record of the machine says it cannot tell, rather than stop a float32 run
+    from torchrl_cvae.pipeline.provenance import provenance_record
+    from torchrl_cvae.utils.precision import cpu_bf16_or_none
+
+    assert cpu_bf16_or_none() is None and provenance_record(resumed=False)["cpu_bf16"] is None
 
 
 @pytest.mark.parametrize("native", [True, False])

@@ -14,7 +14,7 @@ import tensordict
 import torch
 import torchrl
 
-from torchrl_cvae.utils.precision import cpu_multiplies_bf16
+from torchrl_cvae.utils.precision import cpu_bf16_or_none
 
 
 def machine_info() -> dict[str, Any]:
@@ -23,7 +23,7 @@ def machine_info() -> dict[str, Any]:
         "platform": platform.platform(),
         "processor": platform.processor(),
         "cpu_capability": torch.backends.cpu.get_cpu_capability(),
-        "cpu_bf16": cpu_multiplies_bf16(),
+        "cpu_bf16": cpu_bf16_or_none(),
         "cpu_count": os.cpu_count(),
         "torch_threads": torch.get_num_threads(),
         "python": platform.python_version(),

@@ -5,13 +5,13 @@
 
 ``results/plan.yaml`` lists the runs still to make, in the order the cores take them: per entry an
 experiment folder, a task, algorithms, seeds, the env steps of each run, and optionally a gate,
-a precision (``fp32``, the default, or ``bf16``), variants and the run folders' pattern. For each entry the page says how many of its runs have
-finished, how many are under way (and how far) and how many have not started, by each run
-folder's ``status.json`` and the last row of its ``metrics.csv``; and what is left of it in
-core-hours, from the cost per env step measured on the committed runs of the same task and
-algorithm (gated runs apart, bf16 runs apart) anywhere under ``results/``, the runs kept aside included
-(``runs_interrupted/``, ``runs_rerun/``, a control's ``runs_single/``): a run stopped by a shutdown
-measured its cost as well as a finished one:
+a precision (``fp32``, the default, or ``bf16``), variants and the run folders' pattern. For each
+entry the page says how many of its runs have finished, how many are under way (and how far) and
+how many have not started, by each run folder's ``status.json`` and the last row of its
+``metrics.csv``; and what is left of it in core-hours, from the cost per env step measured on the
+committed runs of the same task and algorithm (gated runs apart, bf16 runs apart) anywhere under
+``results/``, the runs kept aside included (``runs_interrupted/``, ``runs_rerun/``, a control's
+``runs_single/``): a run stopped by a shutdown measured its cost as well as a finished one:
 
 * a run's cost per env step is the median, over its evaluation intervals, of the interval's phase
   seconds (the ``time/*`` columns of its row) per env step of the interval, separately for the

@@ -4,10 +4,9 @@ Each line records the command line, the Hydra overrides of the job, the git comm
 (and whether the code, :data:`CODE_PATHS`, differed from it; changed results do not count), the
 versions of Python and of the packages that set the numbers, the host, the CPU's instruction set
 as torch uses it (``cpu_capability``: a rerun of a seed on another one is another run), whether
-the CPU multiplies bfloat16 in hardware (``cpu_bf16``: what ``precision=bf16`` costs there) and the
-torch threads. A
-run extended or resumed on other code gets a second line, so a results table can name the code
-of every segment of every run.
+the CPU multiplies bfloat16 in hardware (``cpu_bf16``: what ``precision=bf16`` costs there;
+``null`` where torch cannot tell) and the torch threads. A run extended or resumed on other code
+gets a second line, so a results table can name the code of every segment of every run.
 """
 
 from __future__ import annotations
@@ -82,7 +81,7 @@ def provenance_record(resumed: bool) -> dict[str, Any]:
     """What :func:`append_provenance` writes for the process starting (or resuming) a run now."""
     import torch
 
-    from torchrl_cvae.utils.precision import cpu_multiplies_bf16
+    from torchrl_cvae.utils.precision import cpu_bf16_or_none
 
     here = os.path.dirname(os.path.abspath(__file__))
     commit, dirty = git_commit(here)
@@ -99,7 +98,7 @@ def provenance_record(resumed: bool) -> dict[str, Any]:
         versions=package_versions(),
         host=socket.gethostname(),
         cpu_capability=torch.backends.cpu.get_cpu_capability(),
-        cpu_bf16=cpu_multiplies_bf16(),
+        cpu_bf16=cpu_bf16_or_none(),
         torch_threads=torch.get_num_threads(),
     )
 

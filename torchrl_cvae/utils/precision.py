@@ -68,6 +68,20 @@ def cpu_multiplies_bf16() -> bool:
     return bool(avx512_bf16() or amx())
 
 
+def cpu_bf16_or_none() -> bool | None:
+    """:func:`cpu_multiplies_bf16`, or ``None`` where this torch cannot tell: for records of the
+    machine, which should not stop a float32 run over a renamed private query.
+
+    Example:
+        >>> cpu_bf16_or_none() in (True, False, None)
+        True
+    """
+    try:
+        return cpu_multiplies_bf16()
+    except RuntimeError:
+        return None
+
+
 def warn_if_emulated(precision: str, device: torch.device | str) -> None:
     """A ``RuntimeWarning`` when ``precision="bf16"`` would run on a CPU that emulates it.
 
