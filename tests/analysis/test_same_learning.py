@@ -70,6 +70,10 @@ def test_bad_inputs_are_refused_with_a_message(tmp_path):
     running = load_runs([str(tmp_path / "c")])
     with pytest.raises(SystemExit, match=r"not finished: .*mbpo/seed0 \(running\)"):
         sl.same_learning(running, b, steps_to=140.0)
+    write_run(tmp_path / "e", "inverted_pendulum", "mbpo", 0, reaching_at(500))
+    write_run(tmp_path / "e", "inverted_pendulum", "mbpo", 1, reaching_at(500), total_frames=2500)
+    with pytest.raises(SystemExit, match=r"different budgets \[2500, 5000\]"):
+        sl.same_learning(load_runs([str(tmp_path / "e")]), b, steps_to=140.0)
     write_run(tmp_path / "d", "inverted_pendulum", "mbpo", 0, reaching_at(500)[:5], "failed")
     failed = load_runs([str(tmp_path / "d")])
     assert sl.same_learning(failed, b, steps_to=140.0).runs == {0: 5250}  # counts as never

@@ -75,8 +75,10 @@ def per_seed(runs: pd.DataFrame, steps_to: float | None, mean_return_from: int |
     an error, and so is a failed one under the mean return (part of a run against whole ones)."""
     table = steps_to_threshold(runs, steps_to if steps_to is not None else np.inf)  # finished?
     if steps_to is not None:
-        (budget,) = set(table.budget)
-        values = ranked_steps(table, budget)
+        budgets = sorted(set(table.budget))
+        if len(budgets) != 1:
+            raise SystemExit(f"the runs ran to different budgets {budgets}: compare one budget")
+        values = ranked_steps(table, budgets[0])
         return {int(seed): float(v) for (_, seed), v in zip(table.index, values)}
     failed = sorted(
         run.run_dir.iloc[0]
