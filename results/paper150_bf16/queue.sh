@@ -29,4 +29,7 @@ chain_b() {  # the other core
     bf16 inverted_pendulum cvae_mbpo 5,6,7,8,9 5000
     bf16 inverted_pendulum mbpo 5,6,7,8,9 5000
 }
+# The second round (README.md, "Second round: cvae_no_adapt"), one chain per core
+chain_c() { bf16 inverted_pendulum cvae_no_adapt 0,1,2,3,4 5000; }
+chain_d() { bf16 inverted_pendulum cvae_no_adapt 5,6,7,8,9 5000; }
 if [ "$#" -gt 0 ]; then "$@"; fi
