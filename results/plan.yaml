@@ -69,12 +69,14 @@
   why: claim (c), Fig. 11a
   task: swimmer
   algorithms: [cvae_mbpo, cvae_no_adapt]
+  precision: bf16
   seeds: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9]
   env_steps: 10000
 - experiment: paper150_swimmer_10seeds
   why: Fig. 11a baselines
   task: swimmer
   algorithms: [mbpo, sac]
+  precision: bf16
   seeds: [0, 1, 2, 3, 4]
   env_steps: 10000
 - experiment: paper150_gate_xi

@@ -287,8 +287,59 @@ def _pendulum_mbpo() -> list:
     ]
 
 
+def _pendulum_no_adapt() -> list:
+    """The second round, ``cvae_no_adapt``, decided by the first round's rule."""
+    task, algorithm = "inverted_pendulum", "cvae_no_adapt"
+
+    def below_at_budget(f: Files) -> list[object]:
+        runs = _runs(f, task, algorithm)
+        low = [at(runs, f"{algorithm}:{s}", 5000) for s in ("bf16", "fp32")]
+        return [GIVEN, GIVEN, *(f1(x[x < 140].iloc[0]) for x in low)]
+
+    def one_below_each(f: Files) -> bool:
+        runs = _runs(f, task, algorithm)
+        return all(
+            int((at(runs, f"{algorithm}:{s}", 5000) < 140).sum()) == 1 for s in ("bf16", "fp32")
+        )
+
+    return [
+        *_steps_test_mean(
+            algorithm,
+            "**`cvae_no_adapt`'s steps to 140 are alike as well**: 1,750 to 4,500 env steps in "
+            "bf16\n  (median 3,000), 2,000 to 3,500 in float32 (median 2,875).",
+            "**`cvae_no_adapt`'s test does not reject: p = 0.82.**",
+            "Over the evaluations from 500 to 5,000 env steps, `cvae_no_adapt`'s mean return is "
+            "105.4 in\n    bf16 and 105.1 in float32.",
+        ),
+        Quote(
+            RECORD,
+            "Its IQM at 2,500 env steps is 0.54 (0.33 to 0.85) in bf16 against 0.33 (0.15 to "
+            "0.66) in\n    float32, and at 5,000 it is 1.00 (0.88 to 1.00) against 1.00 (0.83 to "
+            "1.00): the intervals\n    overlap at both.",
+            lambda f: _iqm_parts(f, task, algorithm),
+            why="2,500 and 5,000: half the budget and the budget",
+            holds=lambda f: all(intervals_overlap(*_iqms(f, task, algorithm, x)) for x in (0.5, 1)),
+        ),
+        Quote(
+            RECORD,
+            "At 5,000 env steps one seed of each side is below 140 (120.2 in bf16, 108.0 in "
+            "float32).",
+            below_at_budget,
+            why="5,000: the budget; 140: the threshold",
+            holds=one_below_each,
+        ),
+        Quote(
+            RECORD,
+            "`cvae_no_adapt`'s bf16 seeds ran in 1,285 to 1,289 s each, five seeds a process on "
+            "a core\n    of its own while the Hopper runs were paused; its float32 seeds in 4,118 "
+            "to 5,040 s,",
+            lambda f: [*_wall(f, task, algorithm, "bf16"), *_wall(f, task, algorithm, "fp32")],
+        ),
+    ]
+
+
 def declared() -> list:
-    return [*_pendulum("cvae_mbpo"), *_pendulum_mbpo(), *_hopper()]
+    return [*_pendulum("cvae_mbpo"), *_pendulum_mbpo(), *_hopper(), *_pendulum_no_adapt()]
 
 
 def scopes() -> list[Scope]:
