@@ -124,11 +124,26 @@ def _steps_test_mean(algorithm: str, steps_text: str, test_text: str, mean_text:
             RECORD,
             mean_text,
             lambda f: [
-                GIVEN, GIVEN, *(_mean_from(f, task, algorithm, s) for s in ("bf16", "fp32"))
+                GIVEN,
+                GIVEN,
+                *(_mean_from(f, task, algorithm, s) for s in ("bf16", "fp32")),
             ],
             why="500 and 5,000: the evaluations the rule names",
         ),
     ]
+
+
+def _pendulum_iqms(algorithm: str, text: str) -> Quote:
+    """An InvertedPendulum IQM bullet: both sides' IQM and interval at 2,500 and 5,000 env steps,
+    whose intervals overlap at both."""
+    task = "inverted_pendulum"
+    return Quote(
+        RECORD,
+        text,
+        lambda f: _iqm_parts(f, task, algorithm),
+        why="2,500 and 5,000: half the budget and the budget",
+        holds=lambda f: all(intervals_overlap(*_iqms(f, task, algorithm, x)) for x in (0.5, 1)),
+    )
 
 
 def _pendulum(algorithm: str) -> list:
@@ -142,13 +157,10 @@ def _pendulum(algorithm: str) -> list:
             "The mean return over the evaluations from 500 to 5,000 env steps is 105.6 in bf16 "
             "and 103.5\n    in float32.",
         ),
-        Quote(
-            RECORD,
+        _pendulum_iqms(
+            algorithm,
             "At 2,500 env steps the IQM is 0.48 (0.23 to 0.82) in bf16 and\n    0.71 (0.38 to "
             "0.97) in float32; at 5,000 it is 1.00 (1.00 to 1.00) and 1.00 (0.67 to 1.00).",
-            lambda f: _iqm_parts(f, task, algorithm),
-            why="2,500 and 5,000: half the budget and the budget",
-            holds=lambda f: all(intervals_overlap(*_iqms(f, task, algorithm, x)) for x in (0.5, 1)),
         ),
         Quote(
             RECORD,
@@ -156,8 +168,10 @@ def _pendulum(algorithm: str) -> list:
             "below\n    140.",
             lambda f: [GIVEN, GIVEN, GIVEN],
             why="5,000: the budget; 150: the episode's most; 140: the threshold",
-            holds=lambda f: (at(_runs(f, task, algorithm), f"{algorithm}:bf16", 5000) == 150).all()
-            and int((at(_runs(f, task, algorithm), f"{algorithm}:fp32", 5000) < 140).sum()) == 2,
+            holds=lambda f: (
+                (at(_runs(f, task, algorithm), f"{algorithm}:bf16", 5000) == 150).all()
+                and int((at(_runs(f, task, algorithm), f"{algorithm}:fp32", 5000) < 140).sum()) == 2
+            ),
         ),
         Quote(
             RECORD,
@@ -275,8 +289,9 @@ def _pendulum_mbpo() -> list:
             "at 150, a tie,",
             lambda f: [*iqm_half(f), GIVEN, GIVEN],
             why="2,500: half the budget; 5,000: the budget; 150: the episode's most",
-            holds=lambda f: intervals_overlap(*_iqms(f, task, algorithm, 0.5))
-            and tied_at_budget(f),
+            holds=lambda f: (
+                intervals_overlap(*_iqms(f, task, algorithm, 0.5)) and tied_at_budget(f)
+            ),
         ),
         Quote(
             RECORD,
@@ -311,14 +326,11 @@ def _pendulum_no_adapt() -> list:
             "Over the evaluations from 500 to 5,000 env steps, `cvae_no_adapt`'s mean return is "
             "105.4 in\n    bf16 and 105.1 in float32.",
         ),
-        Quote(
-            RECORD,
+        _pendulum_iqms(
+            algorithm,
             "Its IQM at 2,500 env steps is 0.54 (0.33 to 0.85) in bf16 against 0.33 (0.15 to "
             "0.66) in\n    float32, and at 5,000 it is 1.00 (0.88 to 1.00) against 1.00 (0.83 to "
             "1.00): the intervals\n    overlap at both.",
-            lambda f: _iqm_parts(f, task, algorithm),
-            why="2,500 and 5,000: half the budget and the budget",
-            holds=lambda f: all(intervals_overlap(*_iqms(f, task, algorithm, x)) for x in (0.5, 1)),
         ),
         Quote(
             RECORD,
