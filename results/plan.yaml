@@ -8,7 +8,7 @@
 - experiment: paper150_bf16
   why: learning unchanged in bf16? (the rule is on its page)
   task: inverted_pendulum
-  algorithms: [cvae_mbpo, mbpo, cvae_no_adapt]
+  algorithms: [cvae_mbpo, mbpo, cvae_no_adapt, ampo]
   precision: bf16
   runs: runs/inverted_pendulum/{algorithm}/seed{seed}
   seeds: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9]

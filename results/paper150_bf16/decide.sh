@@ -2,7 +2,7 @@
 # The rule of README.md applied to the finished runs, from the repository root: one folder of
 # decisions/ per comparison (same_learning.md and .json), and the curves and IQM of both sides
 # (aggregate_*/). A comparison whose runs have not all finished stops with their folders named.
-#   bash results/paper150_bf16/decide.sh [inverted_pendulum_cvae_mbpo|inverted_pendulum_mbpo|hopper_sac|inverted_pendulum_cvae_no_adapt]
+#   bash results/paper150_bf16/decide.sh [inverted_pendulum_cvae_mbpo|inverted_pendulum_mbpo|hopper_sac|inverted_pendulum_cvae_no_adapt|inverted_pendulum_ampo]
 set -euo pipefail
 PY=${PY:-python}
 EXP=results/paper150_bf16
@@ -16,6 +16,7 @@ pendulum() {  # $1: algorithm
 inverted_pendulum_cvae_mbpo() { pendulum cvae_mbpo; }
 inverted_pendulum_mbpo() { pendulum mbpo; }
 inverted_pendulum_cvae_no_adapt() { pendulum cvae_no_adapt; }
+inverted_pendulum_ampo() { pendulum ampo; }
 hopper_sac() {
     local bf16=$EXP/runs/hopper/sac fp32=results/paper150_hopper/runs/sac
     $PY -m torchrl_cvae.analysis.same_learning "$bf16" --against "$fp32" --mean-return-from 5250 \
@@ -24,11 +25,12 @@ hopper_sac() {
         --steps 5000 10000 20000 30000 --iqm-at 0.5 1.0 --out $EXP/aggregate_hopper_sac
 }
 comparisons=("$@")
-[ ${#comparisons[@]} -gt 0 ] || comparisons=(inverted_pendulum_cvae_mbpo inverted_pendulum_mbpo hopper_sac inverted_pendulum_cvae_no_adapt)
+[ ${#comparisons[@]} -gt 0 ] || comparisons=(inverted_pendulum_cvae_mbpo inverted_pendulum_mbpo hopper_sac inverted_pendulum_cvae_no_adapt
+    inverted_pendulum_ampo)
 for comparison in "${comparisons[@]}"; do
     case $comparison in
-        inverted_pendulum_cvae_mbpo | inverted_pendulum_mbpo | hopper_sac | inverted_pendulum_cvae_no_adapt)
-            $comparison ;;
+        inverted_pendulum_cvae_mbpo | inverted_pendulum_mbpo | hopper_sac \
+            | inverted_pendulum_cvae_no_adapt | inverted_pendulum_ampo) $comparison ;;
         *) echo "error: no comparison $comparison" >&2; exit 2 ;;
     esac
 done

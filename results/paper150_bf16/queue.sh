@@ -32,4 +32,7 @@ chain_b() {  # the other core
 # The second round (README.md, "Second round: cvae_no_adapt"), one chain per core
 chain_c() { bf16 inverted_pendulum cvae_no_adapt 0,1,2,3,4 5000; }
 chain_d() { bf16 inverted_pendulum cvae_no_adapt 5,6,7,8,9 5000; }
+# The third round (README.md, "Third round: ampo"), one chain per core
+chain_e() { bf16 inverted_pendulum ampo 0,1,2,3,4 5000; }
+chain_f() { bf16 inverted_pendulum ampo 5,6,7,8,9 5000; }
 if [ "$#" -gt 0 ]; then "$@"; fi
