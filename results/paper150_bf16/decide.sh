@@ -2,7 +2,7 @@
 # The rule of README.md applied to the finished runs, from the repository root: one folder of
 # decisions/ per comparison (same_learning.md and .json), and the curves and IQM of both sides
 # (aggregate_*/). A comparison whose runs have not all finished stops with their folders named.
-#   bash results/paper150_bf16/decide.sh [inverted_pendulum_cvae_mbpo|inverted_pendulum_mbpo|hopper_sac|inverted_pendulum_cvae_no_adapt|inverted_pendulum_ampo]
+#   bash results/paper150_bf16/decide.sh [comparison ...]   (names: $known below; none: all)
 set -euo pipefail
 PY=${PY:-python}
 EXP=results/paper150_bf16
@@ -24,13 +24,11 @@ hopper_sac() {
     $PY -m torchrl_cvae.analysis.aggregate "$bf16" "$fp32" --label "$bf16=bf16" --label "$fp32=fp32" \
         --steps 5000 10000 20000 30000 --iqm-at 0.5 1.0 --out $EXP/aggregate_hopper_sac
 }
+known=(inverted_pendulum_cvae_mbpo inverted_pendulum_mbpo hopper_sac
+    inverted_pendulum_cvae_no_adapt inverted_pendulum_ampo)
 comparisons=("$@")
-[ ${#comparisons[@]} -gt 0 ] || comparisons=(inverted_pendulum_cvae_mbpo inverted_pendulum_mbpo hopper_sac inverted_pendulum_cvae_no_adapt
-    inverted_pendulum_ampo)
+[ ${#comparisons[@]} -gt 0 ] || comparisons=("${known[@]}")
 for comparison in "${comparisons[@]}"; do
-    case $comparison in
-        inverted_pendulum_cvae_mbpo | inverted_pendulum_mbpo | hopper_sac \
-            | inverted_pendulum_cvae_no_adapt | inverted_pendulum_ampo) $comparison ;;
-        *) echo "error: no comparison $comparison" >&2; exit 2 ;;
-    esac
+    if [[ " ${known[*]} " == *" $comparison "* ]]; then $comparison
+    else echo "error: no comparison $comparison (known: ${known[*]})" >&2; exit 2; fi
 done
