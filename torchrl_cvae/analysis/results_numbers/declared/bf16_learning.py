@@ -146,6 +146,16 @@ def _pendulum_iqms(algorithm: str, text: str) -> Quote:
     )
 
 
+def _pendulum_wall(algorithm: str, text: str) -> Quote:
+    """An InvertedPendulum wall-time bullet: the bf16 seeds' range of wall times, then float32's."""
+    task = "inverted_pendulum"
+    return Quote(
+        RECORD,
+        text,
+        lambda f: [*_wall(f, task, algorithm, "bf16"), *_wall(f, task, algorithm, "fp32")],
+    )
+
+
 def _pendulum(algorithm: str) -> list:
     task = "inverted_pendulum"
     return [
@@ -173,11 +183,10 @@ def _pendulum(algorithm: str) -> list:
                 and int((at(_runs(f, task, algorithm), f"{algorithm}:fp32", 5000) < 140).sum()) == 2
             ),
         ),
-        Quote(
-            RECORD,
+        _pendulum_wall(
+            algorithm,
             "The bf16 seeds' wall times, five seeds a process on a core of its own, are 1,370 to "
             "1,394 s.\n    The float32 seeds' are 4,274 to 5,478 s,",
-            lambda f: [*_wall(f, task, algorithm, "bf16"), *_wall(f, task, algorithm, "fp32")],
         ),
     ]
 
@@ -263,16 +272,31 @@ def _hopper() -> list:
     ]
 
 
-def _pendulum_mbpo() -> list:
-    task, algorithm = "inverted_pendulum", "mbpo"
-
-    def iqm_half(f: Files) -> list[object]:
-        return [GIVEN, *(f2(x) for t in _iqms(f, task, algorithm, 0.5) for x in t)]
+def _pendulum_iqm_tie(algorithm: str, text: str) -> Quote:
+    """An InvertedPendulum IQM bullet where every seed of both sides is at 150 at the budget: the
+    IQM and interval at 2,500 env steps only, whose intervals overlap."""
+    task = "inverted_pendulum"
 
     def tied_at_budget(f: Files) -> bool:
         runs = _runs(f, task, algorithm)
         return all((at(runs, f"{algorithm}:{s}", 5000) == 150).all() for s in ("bf16", "fp32"))
 
+    return Quote(
+        RECORD,
+        text,
+        lambda f: [
+            GIVEN,
+            *(f2(x) for triple in _iqms(f, task, algorithm, 0.5) for x in triple),
+            GIVEN,
+            GIVEN,
+        ],
+        why="2,500: half the budget; 5,000: the budget; 150: the episode's most",
+        holds=lambda f: intervals_overlap(*_iqms(f, task, algorithm, 0.5)) and tied_at_budget(f),
+    )
+
+
+def _pendulum_mbpo() -> list:
+    algorithm = "mbpo"
     return [
         *_steps_test_mean(
             algorithm,
@@ -282,22 +306,43 @@ def _pendulum_mbpo() -> list:
             "Over the evaluations from 500 to 5,000 env steps, `mbpo`'s mean return is 110.3 in "
             "bf16 and\n    108.6 in float32.",
         ),
-        Quote(
-            RECORD,
+        _pendulum_iqm_tie(
+            algorithm,
             "Its IQM at 2,500 env steps is 0.59 (0.37 to 0.81) in bf16 against 0.65 (0.41 to "
             "0.92) in\n    float32: the intervals overlap. At 5,000 every seed of both sides is "
             "at 150, a tie,",
-            lambda f: [*iqm_half(f), GIVEN, GIVEN],
-            why="2,500: half the budget; 5,000: the budget; 150: the episode's most",
-            holds=lambda f: (
-                intervals_overlap(*_iqms(f, task, algorithm, 0.5)) and tied_at_budget(f)
-            ),
         ),
-        Quote(
-            RECORD,
+        _pendulum_wall(
+            algorithm,
             "`mbpo`'s bf16 seeds ran in 1,335 to 1,393 s each, five seeds a process on a core of "
             "its own;\n    its float32 seeds in 4,303 to 5,223 s,",
-            lambda f: [*_wall(f, task, algorithm, "bf16"), *_wall(f, task, algorithm, "fp32")],
+        ),
+    ]
+
+
+def _pendulum_ampo() -> list:
+    """The third round, ``ampo``, decided by the first round's rule."""
+    algorithm = "ampo"
+    return [
+        *_steps_test_mean(
+            algorithm,
+            "**`ampo`'s steps to 140 are alike too**: 2,250 to 3,750 env steps in bf16 (median "
+            "2,875),\n  2,250 to 4,000 in float32 (median 3,000).",
+            "**`ampo`'s test does not reject: p = 1.00.**",
+            "Over the evaluations from 500 to 5,000 env steps, `ampo`'s mean return is 104.8 in "
+            "bf16 and\n    106.4 in float32.",
+        ),
+        _pendulum_iqm_tie(
+            algorithm,
+            "`ampo`'s IQM at 2,500 env steps is 0.51 (0.33 to 0.69) in bf16 against 0.70 (0.52 to "
+            "0.89)\n    in float32: the intervals overlap. At 5,000 every seed of both sides is "
+            "at 150, a tie,",
+        ),
+        _pendulum_wall(
+            algorithm,
+            "`ampo`'s bf16 seeds ran in 1,209 to 1,253 s each, five seeds a process on a core of "
+            "its own\n    while the Hopper runs were paused; its float32 seeds in 3,080 to "
+            "3,135 s,",
         ),
     ]
 
@@ -340,18 +385,23 @@ def _pendulum_no_adapt() -> list:
             why="5,000: the budget; 140: the threshold",
             holds=one_below_each,
         ),
-        Quote(
-            RECORD,
+        _pendulum_wall(
+            algorithm,
             "`cvae_no_adapt`'s bf16 seeds ran in 1,285 to 1,289 s each, five seeds a process on "
             "a core\n    of its own while the Hopper runs were paused; its float32 seeds in 4,118 "
             "to 5,040 s,",
-            lambda f: [*_wall(f, task, algorithm, "bf16"), *_wall(f, task, algorithm, "fp32")],
         ),
     ]
 
 
 def declared() -> list:
-    return [*_pendulum("cvae_mbpo"), *_pendulum_mbpo(), *_hopper(), *_pendulum_no_adapt()]
+    return [
+        *_pendulum("cvae_mbpo"),
+        *_pendulum_mbpo(),
+        *_hopper(),
+        *_pendulum_no_adapt(),
+        *_pendulum_ampo(),
+    ]
 
 
 def scopes() -> list[Scope]:
