@@ -320,33 +320,6 @@ def _pendulum_mbpo() -> list:
     ]
 
 
-def _pendulum_ampo() -> list:
-    """The third round, ``ampo``, decided by the first round's rule."""
-    algorithm = "ampo"
-    return [
-        *_steps_test_mean(
-            algorithm,
-            "**`ampo`'s steps to 140 are alike too**: 2,250 to 3,750 env steps in bf16 (median "
-            "2,875),\n  2,250 to 4,000 in float32 (median 3,000).",
-            "**`ampo`'s test does not reject: p = 1.00.**",
-            "Over the evaluations from 500 to 5,000 env steps, `ampo`'s mean return is 104.8 in "
-            "bf16 and\n    106.4 in float32.",
-        ),
-        _pendulum_iqm_tie(
-            algorithm,
-            "`ampo`'s IQM at 2,500 env steps is 0.51 (0.33 to 0.69) in bf16 against 0.70 (0.52 to "
-            "0.89)\n    in float32: the intervals overlap. At 5,000 every seed of both sides is "
-            "at 150, a tie,",
-        ),
-        _pendulum_wall(
-            algorithm,
-            "`ampo`'s bf16 seeds ran in 1,209 to 1,253 s each, five seeds a process on a core of "
-            "its own\n    while the Hopper runs were paused; its float32 seeds in 3,080 to "
-            "3,135 s,",
-        ),
-    ]
-
-
 def _pendulum_no_adapt() -> list:
     """The second round, ``cvae_no_adapt``, decided by the first round's rule."""
     task, algorithm = "inverted_pendulum", "cvae_no_adapt"
@@ -390,6 +363,33 @@ def _pendulum_no_adapt() -> list:
             "`cvae_no_adapt`'s bf16 seeds ran in 1,285 to 1,289 s each, five seeds a process on "
             "a core\n    of its own while the Hopper runs were paused; its float32 seeds in 4,118 "
             "to 5,040 s,",
+        ),
+    ]
+
+
+def _pendulum_ampo() -> list:
+    """The third round, ``ampo``, decided by the first round's rule."""
+    algorithm = "ampo"
+    return [
+        *_steps_test_mean(
+            algorithm,
+            "**`ampo`'s steps to 140 are alike too**: 2,250 to 3,750 env steps in bf16 (median "
+            "2,875),\n  2,250 to 4,000 in float32 (median 3,000).",
+            "**`ampo`'s test does not reject: p = 1.00.**",
+            "Over the evaluations from 500 to 5,000 env steps, `ampo`'s mean return is 104.8 in "
+            "bf16 and\n    106.4 in float32.",
+        ),
+        _pendulum_iqm_tie(
+            algorithm,
+            "`ampo`'s IQM at 2,500 env steps is 0.51 (0.33 to 0.69) in bf16 against 0.70 (0.52 to "
+            "0.89)\n    in float32: the intervals overlap. At 5,000 every seed of both sides is "
+            "at 150, a tie,",
+        ),
+        _pendulum_wall(
+            algorithm,
+            "`ampo`'s bf16 seeds ran in 1,209 to 1,253 s each, five seeds a process on a core of "
+            "its own\n    while the Hopper runs were paused; its float32 seeds in 3,080 to "
+            "3,135 s,",
         ),
     ]
 
