@@ -290,11 +290,14 @@ def test_the_command_writes_tables_figures_and_summary(sweep, tmp_path):
         for ext in ("png", "pdf"):
             assert (out / f"curves_{task}.{ext}").stat().st_size > 1000
             assert (out / f"final_{task}.{ext}").stat().st_size > 1000
+    assert set(pd.read_csv(out / "curves_tasks.csv").task) == set(RETURNS)  # two tasks: one grid
     summary = (out / "summary.md").read_text()
     assert "| inverted_pendulum | cvae_mbpo | 140 | 2/3 |" in summary
     assert summary.startswith("Written by `python ")
     assert (
         "no run folders" in run_script("torchrl_cvae.analysis.aggregate", tmp_path / "none").stderr
     )
-    run_script("torchrl_cvae.analysis.aggregate", sweep / "reacher", "--out", out, "--reps", "500")
-    assert "(no task of these runs has a threshold" in (out / "summary.md").read_text()
+    one = tmp_path / "one_task"
+    run_script("torchrl_cvae.analysis.aggregate", sweep / "reacher", "--out", one, "--reps", "500")
+    assert "(no task of these runs has a threshold" in (one / "summary.md").read_text()
+    assert not (one / "curves_tasks.png").exists()

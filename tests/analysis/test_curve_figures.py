@@ -52,9 +52,15 @@ def test_curve_table_rows_per_algorithm_and_step():
     assert table.loc[("sac", 200)].seeds == 2
 
 
-def test_the_figure_has_both_panels_the_baseline_line_and_its_numbers(tmp_path, monkeypatch):
-    figures = []
-    monkeypatch.setattr(curve_figures, "save_figure", lambda fig, path, dpi: figures.append(fig) or [])
+@pytest.fixture
+def figures(monkeypatch):
+    """The figures the functions draw, kept instead of saved."""
+    kept = []
+    monkeypatch.setattr(curve_figures, "save_figure", lambda fig, path, dpi: kept.append(fig) or [])
+    return kept
+
+
+def test_the_figure_has_both_panels_the_baseline_line_and_its_numbers(tmp_path, figures):
     written = curve_figures.plot_curves(runs_frame(), str(tmp_path), reps=200)
     assert written == [str(tmp_path / "curves_t.csv")]
     left, right = figures[0].axes
@@ -67,3 +73,33 @@ def test_the_figure_has_both_panels_the_baseline_line_and_its_numbers(tmp_path, 
     assert list(saved.columns) == [
         "algorithm", "env_steps", "seeds", "mean", "min", "max", "iqm", "iqm_low", "iqm_high",
     ]  # fmt: skip
+
+
+def two_tasks_frame():
+    other = runs_frame().assign(task="u")
+    other = other[other.algorithm == "cvae_mbpo"]  # u has no SAC
+    return pd.concat([runs_frame(), other.assign(**{"return": -other["return"]})])
+
+
+def test_the_grid_sets_the_tasks_side_by_side_each_algorithm_in_one_colour(tmp_path, figures):
+    grid = str(tmp_path / "g")
+    written = curve_figures.plot_task_grid(two_tasks_frame(), grid, ["u", "t"], reps=200)
+    assert written == [str(tmp_path / "g.csv")]
+    axes = figures[0].axes
+    assert len(axes) == 4  # 2 rows x 2 tasks, in the order asked
+    assert [axes[i].get_title() for i in (0, 1)] == ["u", "t"]
+    mean_u, mean_t, iqm_u, iqm_t = axes
+    assert [line.get_label() for line in mean_u.lines] == ["cvae_mbpo (4 seeds)"]  # no sac line
+    assert [line.get_label() for line in mean_t.lines][-1] == "sac final"
+    colours = {axis.lines[0].get_color() for axis in axes}
+    assert len(colours) == 1  # cvae_mbpo is the same colour in every panel
+    assert list(iqm_u.lines[0].get_ydata()) == pytest.approx([-(2 + 3) / 2, -(3 + 4) / 2])
+    saved = pd.read_csv(tmp_path / "g.csv")
+    assert list(saved.columns[:3]) == ["task", "algorithm", "env_steps"]
+    assert list(saved.task.unique()) == ["u", "t"]
+
+
+def test_the_grid_refuses_a_task_without_runs(tmp_path):
+    message = r"no runs of task\(s\) \['v'\]; the runs have \['t', 'u'\]"
+    with pytest.raises(ValueError, match=message):
+        curve_figures.plot_task_grid(two_tasks_frame(), str(tmp_path / "g"), ["t", "v"])

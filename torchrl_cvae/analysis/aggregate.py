@@ -30,6 +30,9 @@ Reads every run folder under the given paths (``config.yaml`` for task, algorith
   with the min-max band over seeds, one line per algorithm, SAC's final return, mean over seeds,
   dashed) beside the IQM over seeds with its 95 % bootstrap interval
   (:func:`~torchrl_cvae.analysis.curve_figures.plot_curves`).
+* ``curves_tasks.png``, ``.pdf`` and ``.csv``, where the runs span several tasks: the same two
+  panels, a column per task, in one figure, as the paper's Fig. 9
+  (:func:`~torchrl_cvae.analysis.curve_figures.plot_task_grid`).
 * ``summary.md``: the tables and the command.
 """
 
@@ -47,7 +50,7 @@ import numpy as np
 import pandas as pd
 from omegaconf import OmegaConf
 
-from torchrl_cvae.analysis.curve_figures import plot_curves, plot_final_returns
+from torchrl_cvae.analysis.curve_figures import plot_curves, plot_final_returns, plot_task_grid
 from torchrl_cvae.analysis.figure_files import command_of
 from torchrl_cvae.pipeline.provenance import read_provenance
 
@@ -413,6 +416,9 @@ def main(argv: list[str] | None = None) -> None:
     for name, table in tables.items():
         table.to_csv(os.path.join(out, f"{name}.csv"), index=False)
     figures = plot_curves(runs, out, from_step=args.curves_from)
+    if runs.task.nunique() > 1:
+        grid = os.path.join(out, "curves_tasks")
+        figures += plot_task_grid(runs, grid, from_step=args.curves_from)
     figures += plot_final_returns(runs, out)
     with open(os.path.join(out, "summary.md"), "w") as f:
         f.write(f"Written by `{command_of(argv)}`.\n")

@@ -6,8 +6,9 @@ panel on the left and, on the right, the interquartile mean (IQM) over seeds at 
 with its 95 % percentile-bootstrap interval over seeds (Agarwal et al. 2021, "Deep Reinforcement
 Learning at the Edge of the Statistical Precipice", arXiv:2108.13264): with 3-10 seeds the mean
 and its min-max band are at the mercy of one seed, the IQM less so. The numbers behind both
-panels are written beside the figure as ``<prefix>_<task>.csv``. :func:`plot_final_returns` is the
-bar chart of the paper's Fig. 10 (each algorithm's return at convergence), with the same two
+panels are written beside the figure as ``<prefix>_<task>.csv``. :func:`plot_task_grid` sets
+several tasks side by side in one figure, as Fig. 9 does. :func:`plot_final_returns` is the bar
+chart of the paper's Fig. 10 (each algorithm's return at convergence), with the same two
 statistics.
 """
 
@@ -27,6 +28,7 @@ __all__ = [
     "iqm_with_interval",
     "plot_curves",
     "plot_final_returns",
+    "plot_task_grid",
 ]
 
 
@@ -81,6 +83,30 @@ def curve_table(of_task: pd.DataFrame, value: str, reps: int = 2000) -> pd.DataF
     return pd.DataFrame(rows)
 
 
+def _colors(algorithms) -> dict[str, str]:
+    """One colour per algorithm, the same in every panel and figure of a call."""
+    return {a: f"C{i % 10}" for i, a in enumerate(sorted(set(algorithms)))}
+
+
+def _draw_task(
+    ax, ax_iqm, of_task: pd.DataFrame, table: pd.DataFrame, colors: dict, baseline, value
+) -> None:
+    """One task's two panels: the paper's (mean, min-max band) and the IQM with its interval,
+    both with ``baseline``'s final mean over seeds dashed."""
+    for algorithm, curve in table.groupby("algorithm"):
+        label = f"{algorithm} ({seeds_label(int(curve.seeds.max()))})"
+        color = colors[algorithm]
+        ax.plot(curve.env_steps, curve["mean"], label=label, color=color)
+        ax.fill_between(curve.env_steps, curve["min"], curve["max"], alpha=0.2, color=color)
+        ax_iqm.plot(curve.env_steps, curve.iqm, color=color, label=label)
+        ax_iqm.fill_between(curve.env_steps, curve.iqm_low, curve.iqm_high, alpha=0.2, color=color)
+    if baseline in set(of_task.algorithm):
+        base = of_task[of_task.algorithm == baseline]
+        final = base[base.env_steps == base.groupby("seed").env_steps.transform("max")][value]
+        for axis in (ax, ax_iqm):
+            axis.axhline(final.mean(), ls="--", color="k", lw=1, label=f"{baseline} final")
+
+
 def plot_curves(
     runs: pd.DataFrame,
     out_dir: str,
@@ -100,30 +126,71 @@ def plot_curves(
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    colors = _colors(runs.algorithm)
     written = []
     for task, of_task in runs.groupby("task"):
         shown = of_task[of_task.env_steps >= from_step].dropna(subset=[value])
         table = curve_table(shown, value, reps=reps)
         fig, (ax, ax_iqm) = plt.subplots(1, 2, figsize=(9.0, 3.6), sharey=True)
-        for algorithm, curve in table.groupby("algorithm"):
-            label = f"{algorithm} ({seeds_label(int(curve.seeds.max()))})"
-            (line,) = ax.plot(curve.env_steps, curve["mean"], label=label)
-            color = line.get_color()
-            ax.fill_between(curve.env_steps, curve["min"], curve["max"], alpha=0.2, color=color)
-            ax_iqm.plot(curve.env_steps, curve.iqm, color=color, label=label)
-            ax_iqm.fill_between(
-                curve.env_steps, curve.iqm_low, curve.iqm_high, alpha=0.2, color=color
-            )
-        if baseline in set(of_task.algorithm):
-            base = of_task[of_task.algorithm == baseline]
-            final = base[base.env_steps == base.groupby("seed").env_steps.transform("max")][value]
-            for axis in (ax, ax_iqm):
-                axis.axhline(final.mean(), ls="--", color="k", lw=1, label=f"{baseline} final")
+        _draw_task(ax, ax_iqm, of_task, table, colors, baseline, value)
         ax.set(xlabel="env steps", ylabel=ylabel, title=f"{task}: mean, min-max")
         ax_iqm.set(xlabel="env steps", title="IQM, 95 % bootstrap interval")
         ax.legend(fontsize=7)
         written += _save(fig, table, os.path.join(out_dir, f"{prefix}_{task}"))
     return written
+
+
+def plot_task_grid(
+    runs: pd.DataFrame,
+    path: str,
+    tasks: list[str] | None = None,
+    baseline: str | None = "sac",
+    value: str = "return",
+    ylabel: str = "evaluation return",
+    from_step: int = 0,
+    reps: int = 2000,
+) -> list[str]:
+    """Several tasks in one figure, as the paper's Fig. 9 sets its tasks side by side: a column
+    per task (``tasks``, in that order; default: every task of ``runs``, sorted), the paper's
+    panel above and the IQM with its 95 % bootstrap interval below, each algorithm in the same
+    colour throughout. Writes ``path.png``, ``.pdf`` and ``path.csv`` (:func:`curve_table`'s
+    rows with a ``task`` column); returns the files.
+
+    Examples:
+        >>> import tempfile
+        >>> runs = pd.DataFrame(dict(task=["a", "a", "b", "b"], algorithm="sac", seed=0,
+        ...                          env_steps=[1, 2, 1, 2], **{"return": [0.0, 1.0, 2.0, 3.0]}))
+        >>> with tempfile.TemporaryDirectory() as out:
+        ...     [os.path.basename(f) for f in plot_task_grid(runs, f"{out}/fig9", reps=10)]
+        ['fig9.png', 'fig9.pdf', 'fig9.csv']
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    present = sorted(set(runs.task))
+    tasks = present if tasks is None else list(tasks)
+    missing = [t for t in tasks if t not in present]
+    if missing or not tasks:
+        raise ValueError(f"no runs of task(s) {missing or tasks}; the runs have {present}")
+    colors = _colors(runs.algorithm)
+    fig, axes = plt.subplots(2, len(tasks), figsize=(3.6 * len(tasks), 6.4), squeeze=False)
+    tables = []
+    for column, task in enumerate(tasks):
+        of_task = runs[runs.task == task]
+        shown = of_task[of_task.env_steps >= from_step].dropna(subset=[value])
+        table = curve_table(shown, value, reps=reps)
+        ax, ax_iqm = axes[0, column], axes[1, column]
+        _draw_task(ax, ax_iqm, of_task, table, colors, baseline, value)
+        ax.set(title=task)
+        ax_iqm.set(xlabel="env steps")
+        ax.legend(fontsize=6)
+        tables.append(table.assign(task=task))
+    axes[0, 0].set_ylabel(f"{ylabel}: mean, min-max")
+    axes[1, 0].set_ylabel("IQM, 95 % bootstrap interval")
+    table = pd.concat(tables, ignore_index=True)
+    return _save(fig, table[["task", *table.columns[:-1]]], path)
 
 
 def _save(fig, table: pd.DataFrame, path: str) -> list[str]:
