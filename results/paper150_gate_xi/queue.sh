@@ -28,4 +28,25 @@ sweep() {  # $1: task, $2: total env steps
     for xi in 0.3 3 30; do variant "$1" "$2" xi$xi gate=macura gate.xi=$xi; done
 }
 chain_a() { sweep reacher 10000; sweep hopper 15000; }
+# Since 2026-12-25, before any run here: three Hopper seeds cost about 6.9 core-hours as single
+# runs (../BUDGET.md), so one process of all three would outlast a session even at twice the
+# throughput, and a new machine between sessions keeps no checkpoint; so
+# each run is one seed a process (about 2.3 hours on Hopper, 0.5-1.6 on Reacher, by
+# ../BUDGET.md), seed by seed across the variants, so that a seed's four variants finish together.
+# One chain per core: chain_b (Reacher) on one, chain_c (Hopper) on the other, each started early
+# in a session.
+single() {  # $1: task, $2: total env steps, $3: seed
+    local task=$1 frames=$2 seed=$3 name xi
+    for name in ungated xi0.3 xi3 xi30; do
+        xi=${name#xi}
+        [ "$name" = ungated ] && set -- || set -- gate=macura gate.xi="$xi"
+        nice -n 19 $PY sota_scripts/cvae_mbpo.py task="$task" algorithm=cvae_mbpo seed="$seed" \
+            total_frames="$frames" 'task.rollout_schedule=[1,15,10,10]' variant="$name" "$@" \
+            checkpoint_every_epochs=1 threads=1 progress=false resume=auto \
+            'run_dir='$EXP'/runs/${task.name}/${algorithm.name}_${variant}/seed${seed}' \
+            >> $EXP/run_"$task"_"$name"_"$seed".log 2>&1
+    done
+}
+chain_b() { for seed in 0 1 2; do single reacher 10000 "$seed"; done; }
+chain_c() { for seed in 0 1 2; do single hopper 15000 "$seed"; done; }
 if [ "$#" -gt 0 ]; then "$@"; fi
