@@ -1,6 +1,5 @@
 """The aggregation of a sweep, on synthetic run folders whose answers are known."""
 
-import json
 import math
 from pathlib import Path
 
@@ -187,38 +186,6 @@ def test_label_tells_the_same_algorithm_from_two_experiments_apart(tmp_path):
         aggregate.main([single, "--label", "stacked"])
 
 
-def test_costs_up_to_the_last_step_all_seeds_reached(tmp_path):
-    seed0 = {
-        "wall_time": [10, 20, 30],
-        "time/rollout": [1.0, 1.0, 5.0],
-        "model/rollout_kept_share": [0.5, 0.3, 0.1],
-        "model/rollout_mean_length": [2.0, 4.0, 6.0],
-    }
-    seed1 = {
-        "wall_time": [14, 28],
-        "time/rollout": [2.0, 2.0],
-        "model/rollout_kept_share": [0.2, 0.4],
-        "model/rollout_mean_length": [1.0, 3.0],
-    }
-    write_run(tmp_path, "ip", "a", 0, [1, 2, 3], gate="macura", **seed0)
-    write_run(tmp_path, "ip", "a", 1, [1, 2], gate="macura", **seed1)
-    write_run(tmp_path, "ip", "sac", 0, [1, 2, 3], wall_time=[1, 2, 3])
-    runs = aggregate.load_runs([str(tmp_path)], columns=tuple(aggregate.COST_COLUMNS.values()))
-    costs = aggregate.run_costs(runs).set_index("algorithm")
-    gated_row, sac = costs.loc["a+macura(latent_gjs)"], costs.loc["sac"]
-    assert (gated_row.seeds, gated_row.env_steps) == (2, 200)  # seed 1 stopped at 200
-    assert (gated_row.wall_time_mean, gated_row.wall_time_min, gated_row.wall_time_max) == (
-        24.0,
-        20,
-        28,
-    )
-    assert gated_row.rollout_seconds_mean == pytest.approx((2.0 + 4.0) / 2)
-    assert gated_row.kept_share_mean == pytest.approx((0.4 + 0.3) / 2)
-    assert gated_row.mean_length_mean == pytest.approx((3.0 + 2.0) / 2)
-    assert sac.wall_time_mean == 3 and math.isnan(sac.rollout_seconds_mean)
-    assert math.isnan(sac.kept_share_mean)
-
-
 def test_curves_can_start_past_a_random_phase(sweep, tmp_path, monkeypatch):
     figures = []
     monkeypatch.setattr(
@@ -229,6 +196,34 @@ def test_curves_can_start_past_a_random_phase(sweep, tmp_path, monkeypatch):
         line for fig in figures for line in fig.axes[0].lines if line.get_label() != "sac final"
     ]
     assert len(lines) == 4 and all(min(line.get_xdata()) == 200 for line in lines)
+    figures.clear()  # per task: reacher from 200, inverted_pendulum (not named) from the start
+    curve_figures.plot_curves(
+        aggregate.load_runs([str(sweep)]), str(tmp_path), from_step={"reacher": 200}
+    )
+    starts = {
+        fig.axes[0].get_title().split(":")[0]: {
+            min(line.get_xdata()) for line in fig.axes[0].lines if line.get_label() != "sac final"
+        }
+        for fig in figures
+    }
+    assert starts == {"inverted_pendulum": {100}, "reacher": {200}}
+
+
+def test_curves_from_and_thresholds_read_task_values_and_refuse_bad_ones():
+    assert aggregate._parse_curves_from(["5250"]) == 5250
+    assert aggregate._parse_curves_from(["reacher=5250", "pusher=5000"]) == {
+        "reacher": 5250,
+        "pusher": 5000,
+    }
+    thresholds = aggregate._parse_thresholds(["reacher=-20"])
+    assert thresholds == {"inverted_pendulum": 140, "reacher": -20}
+    with pytest.raises(SystemExit, match=r"--curves-from 'x': write an env step, e.g. 5250"):
+        aggregate._parse_curves_from(["x"])
+    for bad in (["reacher=5250", "5000"], ["reacher=later"], ["=5"]):
+        with pytest.raises(SystemExit, match=r"write task=value, e.g. reacher=5250"):
+            aggregate._parse_curves_from(bad)
+    with pytest.raises(SystemExit, match=r"--threshold 'reacher=high': write task=value"):
+        aggregate._parse_thresholds(["reacher=high"])
 
 
 def test_curve_labels_count_each_algorithms_seeds(tmp_path, monkeypatch):
@@ -242,29 +237,6 @@ def test_curve_labels_count_each_algorithms_seeds(tmp_path, monkeypatch):
     curve_figures.plot_curves(aggregate.load_runs([str(tmp_path)]), str(tmp_path))
     labels = [line.get_label() for line in figures[0].axes[0].lines]
     assert labels == ["cvae_mbpo (1 seed)", "mbpo (2 seeds)"]
-
-
-def test_provenance_names_each_runs_commits_in_order(sweep):
-    run = sweep / "reacher" / "sac" / "seed1"
-    records = [("a" * 40, False, "2.13.0"), ("b" * 40, True, "2.13.0"), ("b" * 40, True, "2.14.1")]
-    lines = [
-        json.dumps(dict(commit=c, dirty=d, versions={"torch": t, "torchrl": "0.14.1"}))
-        for c, d, t in records
-    ]
-    lines[1:] = [  # the later starts record their CPU; the first is older than the field
-        json.dumps({**json.loads(line), "cpu_capability": cpu})
-        for line, cpu in zip(lines[1:], ("AVX2", "AVX512"))
-    ]
-    (run / "provenance.jsonl").write_text("\n".join(lines) + "\n")
-    table = aggregate.run_provenance(aggregate.load_runs([str(sweep)])).set_index(
-        ["task", "algorithm", "seed"]
-    )
-    row = table.loc[("reacher", "sac", 1)]
-    assert (row.starts, row.commits, row.torch) == (3, "aaaaaaa bbbbbbb+dirty", "2.14.1")
-    assert row.cpu == "not recorded AVX2 AVX512"
-    older = table.loc[("reacher", "sac", 0)]
-    assert (older.starts, older.commits, older.cpu) == (0, "not recorded", "not recorded")
-    assert older.torch is None
 
 
 @pytest.mark.slow  # trains a run (or runs the command end to end)

@@ -21,11 +21,11 @@ Reads every run folder under the given paths (``config.yaml`` for task, algorith
   has on every task (rliable needs a runs x tasks matrix per algorithm).
 * ``costs.csv``: per task and algorithm, up to the last step all its seeds reached: wall time
   (mean, min, max over seeds), seconds in model rollouts, and a rollout gate's kept share and
-  mean branch length.
+  mean branch length (:func:`~torchrl_cvae.analysis.run_tables.run_costs`).
 * ``provenance.csv``: per run, how many times it was started or resumed, the commits it ran on
   (``+dirty`` where the code differed), the CPU instruction sets it ran on, and the torch and
   torchrl versions of its last start, from its ``provenance.jsonl`` ("not recorded" for runs
-  older than that file).
+  older than that file; :func:`~torchrl_cvae.analysis.run_tables.run_provenance`).
 * ``curves_<task>.png``, ``.pdf`` and ``.csv``: the paper's panel (mean return against env steps
   with the min-max band over seeds, one line per algorithm, SAC's final return, mean over seeds,
   dashed) beside the IQM over seeds with its 95 % bootstrap interval
@@ -52,7 +52,7 @@ from omegaconf import OmegaConf
 
 from torchrl_cvae.analysis.curve_figures import plot_curves, plot_final_returns, plot_task_grid
 from torchrl_cvae.analysis.figure_files import command_of
-from torchrl_cvae.pipeline.provenance import read_provenance
+from torchrl_cvae.analysis.run_tables import COST_COLUMNS, run_costs, run_provenance
 
 #: Returns that count as solved, by task (150-step episodes: InvertedPendulum's maximum is 150).
 DEFAULT_THRESHOLDS = {"inverted_pendulum": 140.0}
@@ -149,76 +149,6 @@ def returns_at(runs: pd.DataFrame, steps: list[int]) -> pd.DataFrame:
         ["mean", "std", "min", "max", "count"]
     )
     return table.rename(columns={"count": "seeds"}).reset_index()
-
-
-#: The CSV columns :func:`run_costs` reads (NaN where a run has none: a model-free run has no
-#: rollouts, an ungated one no kept share before the gates existed).
-COST_COLUMNS = {
-    "wall_time": "wall_time",
-    "rollout_seconds": "time/rollout",
-    "kept_share": "model/rollout_kept_share",
-    "mean_length": "model/rollout_mean_length",
-}
-
-
-def run_costs(runs: pd.DataFrame) -> pd.DataFrame:
-    """Per (task, algorithm), up to the last env step that all its seeds reached: the wall time
-    in seconds (mean, min, max over seeds), the seconds spent in model rollouts (mean), and the
-    share of model transitions a rollout gate kept and the mean kept branch length, averaged over
-    each run's rows and then over seeds (NaN without rollouts)."""
-    out = []
-    for (task, algorithm), pair in runs.groupby(["task", "algorithm"]):
-        step = min(int(run.env_steps.max()) for _, run in pair.groupby("seed"))
-        per_seed = pair[pair.env_steps <= step].groupby("seed")
-        wall = per_seed[COST_COLUMNS["wall_time"]].max()  # the CSV's wall time is cumulative
-        out.append(
-            dict(
-                task=task,
-                algorithm=algorithm,
-                seeds=len(wall),
-                env_steps=step,
-                wall_time_mean=wall.mean(),
-                wall_time_min=wall.min(),
-                wall_time_max=wall.max(),
-                rollout_seconds_mean=per_seed[COST_COLUMNS["rollout_seconds"]]
-                .sum(min_count=1)
-                .mean(),
-                kept_share_mean=per_seed[COST_COLUMNS["kept_share"]].mean().mean(),
-                mean_length_mean=per_seed[COST_COLUMNS["mean_length"]].mean().mean(),
-            )
-        )
-    return pd.DataFrame(out)
-
-
-def run_provenance(runs: pd.DataFrame) -> pd.DataFrame:
-    """Per run: its starts and resumes, the commits they ran (short, in order, ``+dirty`` where
-    the code differed), the CPU instruction sets they ran on (in order; ``not recorded`` for a
-    record older than the field), and the torch and torchrl versions of its last start."""
-
-    def code(record: dict) -> str:
-        commit = record.get("commit")
-        return "unknown" if commit is None else commit[:7] + ("+dirty" if record["dirty"] else "")
-
-    out = []
-    for (task, algorithm, seed), run in runs.groupby(["task", "algorithm", "seed"]):
-        records = read_provenance(os.path.join(run.run_dir.iloc[0], "provenance.jsonl"))
-        versions = records[-1]["versions"] if records else {}
-        out.append(
-            dict(
-                task=task,
-                algorithm=algorithm,
-                seed=seed,
-                starts=len(records),
-                commits=" ".join(dict.fromkeys(map(code, records))) or "not recorded",
-                cpu=" ".join(
-                    dict.fromkeys(r.get("cpu_capability", "not recorded") for r in records)
-                )
-                or "not recorded",
-                torch=versions.get("torch"),
-                torchrl=versions.get("torchrl"),
-            )
-        )
-    return pd.DataFrame(out)
 
 
 def steps_to_threshold(runs: pd.DataFrame, thresholds: dict[str, float]) -> pd.DataFrame:
@@ -355,14 +285,31 @@ def markdown(table: pd.DataFrame) -> str:
 EMPTY = {"steps_to_threshold": "(no task of these runs has a threshold: --threshold task=return)"}
 
 
-def _parse_thresholds(items: list[str]) -> dict[str, float]:
-    thresholds = dict(DEFAULT_THRESHOLDS)
+def _task_values(flag: str, items: list[str], convert, example: str) -> dict:
+    """``TASK=VALUE`` items of a repeatable option, each value through ``convert``."""
+    values = {}
     for item in items:
         task, sep, value = item.partition("=")
-        if not sep:
-            raise SystemExit(f"--threshold {item!r}: write task=value, e.g. reacher=-20")
-        thresholds[task] = float(value)
-    return thresholds
+        try:
+            values[task] = convert(value)
+        except ValueError:
+            sep = ""
+        if not sep or not task:
+            raise SystemExit(f"{flag} {item!r}: write task=value, e.g. {example}")
+    return values
+
+
+def _parse_thresholds(items: list[str]) -> dict[str, float]:
+    return {**DEFAULT_THRESHOLDS, **_task_values("--threshold", items, float, "reacher=-20")}
+
+
+def _parse_curves_from(items: list[str]) -> int | dict[str, int]:
+    """``--curves-from``: one ``STEP`` for every task, or ``TASK=STEP`` items."""
+    if len(items) == 1 and "=" not in items[0]:
+        if not items[0].isdigit():
+            raise SystemExit(f"--curves-from {items[0]!r}: write an env step, e.g. 5250")
+        return int(items[0])
+    return _task_values("--curves-from", items, int, "reacher=5250")
 
 
 def _parse_label(text: str) -> tuple[str, str]:
@@ -386,7 +333,12 @@ def main(argv: list[str] | None = None) -> None:
         "--iqm-at", type=float, nargs="*", default=[1.0], help="fractions of the runs' length"
     )
     parser.add_argument(
-        "--curves-from", type=int, default=0, help="first env step the learning curves show"
+        "--curves-from",
+        action="append",
+        default=[],
+        metavar="[TASK=]STEP",
+        help="first env step the learning curves show: STEP for every task, or TASK=STEP, "
+        "repeatable (tasks not named start at 0)",
     )
     parser.add_argument(
         "--label",
@@ -415,10 +367,11 @@ def main(argv: list[str] | None = None) -> None:
         print(f"no IQM: {err}", file=sys.stderr)
     for name, table in tables.items():
         table.to_csv(os.path.join(out, f"{name}.csv"), index=False)
-    figures = plot_curves(runs, out, from_step=args.curves_from)
+    curves_from = _parse_curves_from(args.curves_from)
+    figures = plot_curves(runs, out, from_step=curves_from)
     if runs.task.nunique() > 1:
         grid = os.path.join(out, "curves_tasks")
-        figures += plot_task_grid(runs, grid, from_step=args.curves_from)
+        figures += plot_task_grid(runs, grid, from_step=curves_from)
     figures += plot_final_returns(runs, out)
     with open(os.path.join(out, "summary.md"), "w") as f:
         f.write(f"Written by `{command_of(argv)}`.\n")

@@ -15,6 +15,7 @@ statistics.
 from __future__ import annotations
 
 import os
+from collections.abc import Mapping
 
 import numpy as np
 import pandas as pd
@@ -83,6 +84,11 @@ def curve_table(of_task: pd.DataFrame, value: str, reps: int = 2000) -> pd.DataF
     return pd.DataFrame(rows)
 
 
+def _first_step(from_step: int | Mapping[str, int], task: str) -> int:
+    """The first env step drawn for ``task``: one for every task, or per task (0 where unnamed)."""
+    return from_step.get(task, 0) if isinstance(from_step, Mapping) else int(from_step)
+
+
 def _colors(algorithms) -> dict[str, str]:
     """One colour per algorithm, the same in every panel and figure of a call."""
     return {a: f"C{i % 10}" for i, a in enumerate(sorted(set(algorithms)))}
@@ -114,12 +120,13 @@ def plot_curves(
     value: str = "return",
     ylabel: str = "evaluation return",
     prefix: str = "curves",
-    from_step: int = 0,
+    from_step: int | Mapping[str, int] = 0,
     reps: int = 2000,
 ) -> list[str]:
     """One figure per task (``value`` against env steps, from ``from_step`` on, past a long random
-    phase say): left, the paper's panel (mean over seeds, min-max band, ``baseline``'s final mean
-    dashed); right, the IQM over seeds with its 95 % bootstrap interval. Writes
+    phase say; one step for every task or a ``{task: step}`` mapping): left, the paper's panel
+    (mean over seeds, min-max band, ``baseline``'s final mean dashed); right, the IQM over seeds
+    with its 95 % bootstrap interval. Writes
     ``<prefix>_<task>.png``, ``.pdf`` and ``.csv`` (:func:`curve_table`); returns the files."""
     import matplotlib
 
@@ -129,7 +136,8 @@ def plot_curves(
     colors = _colors(runs.algorithm)
     written = []
     for task, of_task in runs.groupby("task"):
-        shown = of_task[of_task.env_steps >= from_step].dropna(subset=[value])
+        shown = of_task[of_task.env_steps >= _first_step(from_step, task)]
+        shown = shown.dropna(subset=[value])
         table = curve_table(shown, value, reps=reps)
         fig, (ax, ax_iqm) = plt.subplots(1, 2, figsize=(9.0, 3.6), sharey=True)
         _draw_task(ax, ax_iqm, of_task, table, colors, baseline, value)
@@ -147,13 +155,14 @@ def plot_task_grid(
     baseline: str | None = "sac",
     value: str = "return",
     ylabel: str = "evaluation return",
-    from_step: int = 0,
+    from_step: int | Mapping[str, int] = 0,
     reps: int = 2000,
 ) -> list[str]:
     """Several tasks in one figure, as the paper's Fig. 9 sets its tasks side by side: a column
     per task (``tasks``, in that order; default: every task of ``runs``, sorted), the paper's
     panel above and the IQM with its 95 % bootstrap interval below, each algorithm in the same
-    colour throughout. Writes ``path.png``, ``.pdf`` and ``path.csv`` (:func:`curve_table`'s
+    colour throughout, each from ``from_step`` on (as in :func:`plot_curves`). Writes
+    ``path.png``, ``.pdf`` and ``path.csv`` (:func:`curve_table`'s
     rows with a ``task`` column); returns the files.
 
     Examples:
@@ -179,7 +188,8 @@ def plot_task_grid(
     tables = []
     for column, task in enumerate(tasks):
         of_task = runs[runs.task == task]
-        shown = of_task[of_task.env_steps >= from_step].dropna(subset=[value])
+        shown = of_task[of_task.env_steps >= _first_step(from_step, task)]
+        shown = shown.dropna(subset=[value])
         table = curve_table(shown, value, reps=reps)
         ax, ax_iqm = axes[0, column], axes[1, column]
         _draw_task(ax, ax_iqm, of_task, table, colors, baseline, value)

@@ -35,7 +35,8 @@ class Files:
     def runs(self, *paths: str, seeds: tuple[int, ...] | None = None) -> pd.DataFrame:
         """Every evaluation of the runs under ``paths`` (:func:`aggregate.load_runs`), with the
         cost columns and ``model/rounds``."""
-        from torchrl_cvae.analysis.aggregate import COST_COLUMNS, load_runs
+        from torchrl_cvae.analysis.aggregate import load_runs
+        from torchrl_cvae.analysis.run_tables import COST_COLUMNS
 
         columns = (*COST_COLUMNS.values(), "model/rounds", "model/rollout_length")
 

@@ -59,8 +59,8 @@ _COSTS: dict[int, tuple[pd.DataFrame, pd.DataFrame]] = {}
 
 
 def _costs(runs: pd.DataFrame) -> pd.DataFrame:
-    """:func:`aggregate.run_costs` of ``runs``, by algorithm (once per runs table)."""
-    from torchrl_cvae.analysis.aggregate import run_costs
+    """:func:`run_tables.run_costs` of ``runs``, by algorithm (once per runs table)."""
+    from torchrl_cvae.analysis.run_tables import run_costs
 
     cached = _COSTS.get(id(runs))
     if cached is None or cached[0] is not runs:
