@@ -289,13 +289,14 @@ def _task_values(flag: str, items: list[str], convert, example: str) -> dict:
     """``TASK=VALUE`` items of a repeatable option, each value through ``convert``."""
     values = {}
     for item in items:
-        task, sep, value = item.partition("=")
+        task, sep, text = item.partition("=")
         try:
-            values[task] = convert(value)
+            value = convert(text)
         except ValueError:
-            sep = ""
-        if not sep or not task:
+            value = None
+        if not sep or not task or value is None:
             raise SystemExit(f"{flag} {item!r}: write task=value, e.g. {example}")
+        values[task] = value
     return values
 
 
