@@ -12,6 +12,7 @@ from torchrl_cvae.objectives.functional import (
 )
 from torchrl_cvae.objectives.mmd import MMDLoss
 from torchrl_cvae.objectives.prior_distillation import PriorDistillationLoss
+from torchrl_cvae.objectives.transition_keys import TransitionKeys
 from torchrl_cvae.objectives.world_model_nll import WorldModelNLLLoss
 
 __all__ = [
@@ -20,6 +21,7 @@ __all__ = [
     "EnsembleNLLLoss",
     "MMDLoss",
     "PriorDistillationLoss",
+    "TransitionKeys",
     "WorldModelNLLLoss",
     "gaussian_kl",
     "gaussian_nll",

@@ -1,8 +1,6 @@
-"""Shared plumbing of the CVAE losses: accepted input keys, input validation, reduction."""
+"""Shared plumbing of the CVAE losses: input validation and reduction (keys: TransitionKeys)."""
 
 from __future__ import annotations
-
-from dataclasses import dataclass
 
 import torch
 from tensordict import TensorDict, TensorDictBase
@@ -12,6 +10,7 @@ from torchrl.objectives import LossModule
 from torchrl_cvae._utils import check_tensor
 from torchrl_cvae.modules.cvae import CONDITION_KEY, CVAE, TARGET_KEY
 from torchrl_cvae.objectives.functional import gaussian_nll
+from torchrl_cvae.objectives.transition_keys import TransitionKeys
 
 
 class CVAELossBase(LossModule):
@@ -20,24 +19,9 @@ class CVAELossBase(LossModule):
     Subclasses implement ``forward``. Not part of the public API.
     """
 
-    @dataclass
-    class _AcceptedKeys:
-        """Input keys, remappable with ``set_keys``.
-
-        Attributes:
-            observation: s_t. Default ``"observation"``.
-            action: a_t. Default ``"action"``.
-            next_observation: s_{t+1}. Default ``("next", "observation")``.
-            reward: r_{t+1}. Default ``("next", "reward")``.
-        """
-
-        observation: NestedKey = "observation"
-        action: NestedKey = "action"
-        next_observation: NestedKey = ("next", "observation")
-        reward: NestedKey = ("next", "reward")
-
-    default_keys = _AcceptedKeys
-    tensor_keys: _AcceptedKeys
+    _AcceptedKeys = TransitionKeys  # remappable with set_keys
+    default_keys = TransitionKeys
+    tensor_keys: TransitionKeys
     cvae: CVAE
 
     #: The world models a subclass accepts (the MMD loss also takes an ensemble).

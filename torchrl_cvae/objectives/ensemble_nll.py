@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import torch
 from tensordict import TensorDict, TensorDictBase
 from tensordict.nn import dispatch
@@ -13,6 +11,7 @@ from torchrl.objectives import LossModule
 from torchrl_cvae._utils import check_tensor
 from torchrl_cvae.modules.ensemble import GaussianEnsemble
 from torchrl_cvae.objectives.functional import gaussian_nll
+from torchrl_cvae.objectives.transition_keys import TransitionKeys
 
 
 class EnsembleNLLLoss(LossModule):
@@ -60,24 +59,9 @@ class EnsembleNLLLoss(LossModule):
         (['loss_bounds', 'loss_nll', 'loss_weight_decay'], torch.Size([2]))
     """
 
-    @dataclass
-    class _AcceptedKeys:
-        """Input keys, remappable with ``set_keys``.
-
-        Attributes:
-            observation: s_t. Default ``"observation"``.
-            action: a_t. Default ``"action"``.
-            next_observation: s_{t+1}. Default ``("next", "observation")``.
-            reward: r_{t+1}. Default ``("next", "reward")``.
-        """
-
-        observation: NestedKey = "observation"
-        action: NestedKey = "action"
-        next_observation: NestedKey = ("next", "observation")
-        reward: NestedKey = ("next", "reward")
-
-    default_keys = _AcceptedKeys
-    tensor_keys: _AcceptedKeys
+    _AcceptedKeys = TransitionKeys  # remappable with set_keys
+    default_keys = TransitionKeys
+    tensor_keys: TransitionKeys
     ensemble: GaussianEnsemble
     _schedulable_buffers = frozenset({"coeff", "bound_coeff", "weight_decay_coeff"})
 

@@ -15,6 +15,7 @@ from torchrl_cvae._utils import MissingKeyError
 from torchrl_cvae.modules.protocols import AdaptableWorldModel
 from torchrl_cvae.objectives._cvae_loss import CVAELossBase
 from torchrl_cvae.objectives.functional import DEFAULT_MMD_BANDWIDTHS, mmd_rbf
+from torchrl_cvae.objectives.transition_keys import TransitionKeys
 
 
 class MMDLoss(CVAELossBase):
@@ -71,7 +72,7 @@ class MMDLoss(CVAELossBase):
     """
 
     @dataclass
-    class _AcceptedKeys(CVAELossBase._AcceptedKeys):
+    class _AcceptedKeys(TransitionKeys):
         """Input keys, remappable with ``set_keys``.
 
         Attributes:
